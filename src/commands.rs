@@ -1,0 +1,273 @@
+//! What the command line offers, as library functions: each takes plain options,
+//! does the work, writes its files atomically and returns what it did.
+
+use crate::error::{Error, Result};
+use crate::io;
+use crate::model::{self, Model, ModelFile};
+use crate::report;
+use crate::sim::{self, driven::Drive, Settings};
+use std::path::{Path, PathBuf};
+
+/// Options of `frictionid simulate`.
+#[derive(Clone, Debug, Default)]
+pub struct SimulateOptions {
+    /// A model file, or `None` with `preset`.
+    pub model: Option<PathBuf>,
+    pub preset: Option<String>,
+    pub duration: Option<f64>,
+    pub rate: Option<f64>,
+    pub v_b: Option<f64>,
+    /// Drive force signal for a driven-mass model (CSV with columns `t` and `u`).
+    pub drive: Option<PathBuf>,
+    pub out: Option<PathBuf>,
+    /// Figure path; defaults to the CSV path with `.png`.
+    pub plot: Option<PathBuf>,
+    pub no_plot: bool,
+    pub rtol: Option<f64>,
+}
+
+/// What a simulation produced.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct SimulateSummary {
+    pub kind: &'static str,
+    pub duration: f64,
+    pub samples: usize,
+    pub stats: sim::Stats,
+    pub stick_fraction: f64,
+    pub written: Vec<PathBuf>,
+}
+
+/// Load the model a `simulate` run asks for.
+pub fn load_model(opts: &SimulateOptions) -> Result<ModelFile> {
+    match (&opts.model, &opts.preset) {
+        (Some(_), Some(_)) => Err(Error::Usage(
+            "give a model file or --preset, not both".into(),
+        )),
+        (Some(p), None) => model::read_model(p),
+        (None, Some(name)) => model::preset(name).ok_or_else(|| {
+            Error::Usage(format!(
+                "unknown preset `{name}` (known: {})",
+                model::PRESETS.join(", ")
+            ))
+        }),
+        (None, None) => Err(Error::Usage("give a model file, or --preset paper".into())),
+    }
+}
+
+/// Run `simulate`: integrate the model, write the CSV and the figure.
+pub fn simulate(opts: &SimulateOptions, progress: impl FnMut(f64, f64)) -> Result<SimulateSummary> {
+    let mf = load_model(opts)?;
+    let spec = &mf.simulation;
+    let duration = opts.duration.or(spec.duration).unwrap_or(20.0);
+    let rate = opts.rate.or(spec.rate).unwrap_or(1000.0);
+    if !(duration > 0.0 && duration.is_finite()) {
+        return Err(Error::Usage(format!(
+            "--duration must be positive, got {duration}"
+        )));
+    }
+    if !(rate > 0.0 && rate.is_finite()) {
+        return Err(Error::Usage(format!("--rate must be positive, got {rate}")));
+    }
+    if duration * rate > 5e8 {
+        return Err(Error::Usage(format!(
+            "{} output samples requested (duration {duration} s at {rate} Hz); the limit is 5e8",
+            duration * rate
+        )));
+    }
+    let mut settings = Settings::new();
+    if let Some(r) = opts.rtol {
+        settings = settings.with_rtol(r).map_err(Error::Usage)?;
+    }
+    let mut inputs: Vec<&Path> = Vec::new();
+    if let Some(m) = &opts.model {
+        inputs.push(m);
+    }
+    if let Some(d) = &opts.drive {
+        inputs.push(d);
+    }
+    let plot_path = match (&opts.plot, &opts.out, opts.no_plot) {
+        (_, _, true) => None,
+        (Some(p), _, _) => Some(p.clone()),
+        (None, Some(o), _) => Some(o.with_extension("png")),
+        (None, None, _) => None,
+    };
+    for out in opts.out.iter().chain(plot_path.iter()) {
+        io::check_not_input(out, &inputs)?;
+    }
+    let mut progress = progress;
+    let mut written = Vec::new();
+    match &mf.model {
+        Model::Belt(m) => {
+            let v_b = opts.v_b.or(spec.v_b).ok_or_else(|| {
+                Error::Usage(
+                    "the belt velocity is not set: give --v-b or `v_b` in [simulation]".into(),
+                )
+            })?;
+            let run = sim::BeltRun {
+                v_b,
+                t0: 0.0,
+                duration,
+                rate: Some(rate),
+                initial: spec.initial.clone().unwrap_or_default(),
+            };
+            let tr = sim::simulate_belt(m, &run, &settings, |t| progress(t, duration))?;
+            if let Some(out) = &opts.out {
+                let cols: [(&str, &dyn Fn(usize) -> String); 7] = [
+                    ("t", &|i| io::num(tr.t[i])),
+                    ("x", &|i| io::num(tr.x[i])),
+                    ("phi", &|i| io::num(tr.phi[i])),
+                    ("v", &|i| io::num(tr.v[i])),
+                    ("w", &|i| io::num(tr.w[i])),
+                    ("F", &|i| io::num(tr.f[i])),
+                    ("mode", &|i| tr.mode[i].to_string()),
+                ];
+                io::write_atomic(out, io::csv_text(&cols, tr.t.len()).as_bytes())?;
+                written.push(out.clone());
+            }
+            if let Some(p) = &plot_path {
+                let title = format!(
+                    "{} at v_b = {v_b} m/s",
+                    opts.model
+                        .as_ref()
+                        .map_or_else(|| "preset".to_string(), |m| m.display().to_string())
+                );
+                report::belt_run_figure(p, &tr, v_b, &title)?;
+                written.push(p.clone());
+            }
+            Ok(SimulateSummary {
+                kind: "belt",
+                duration,
+                samples: tr.t.len(),
+                stick_fraction: fraction(&tr.mode),
+                stats: tr.stats,
+                written,
+            })
+        }
+        Model::DrivenMass(m) => {
+            let drive = match (&opts.drive, &spec.drive) {
+                (Some(p), _) => read_drive(p)?,
+                (None, Some(s)) => Drive::Sine(s.clone()),
+                (None, None) => {
+                    return Err(Error::Usage(
+                        "a driven-mass model needs a drive: --drive FILE.csv (columns t, u) or [simulation.drive]".into(),
+                    ))
+                }
+            };
+            let q0 = spec.initial.as_ref().map_or(0.0, |i| i.x);
+            let tr =
+                sim::simulate_driven(m, drive, 0.0, duration, Some(rate), q0, &settings, |t| {
+                    progress(t, duration)
+                })?;
+            if let Some(out) = &opts.out {
+                let cols: [(&str, &dyn Fn(usize) -> String); 6] = [
+                    ("t", &|i| io::num(tr.t[i])),
+                    ("q", &|i| io::num(tr.q[i])),
+                    ("qd", &|i| io::num(tr.qd[i])),
+                    ("u", &|i| io::num(tr.u[i])),
+                    ("F", &|i| io::num(tr.f[i])),
+                    ("mode", &|i| tr.mode[i].to_string()),
+                ];
+                io::write_atomic(out, io::csv_text(&cols, tr.t.len()).as_bytes())?;
+                written.push(out.clone());
+            }
+            if let Some(p) = &plot_path {
+                let panels = vec![
+                    report::Panel {
+                        title: "position".into(),
+                        x_label: "t [s]",
+                        y_label: "q [m]",
+                        series: vec![report::Series {
+                            x: &tr.t,
+                            y: &tr.q,
+                            color: report::SIMULATED,
+                            label: "q",
+                        }],
+                        monotone_x: true,
+                    },
+                    report::Panel {
+                        title: "drive force".into(),
+                        x_label: "t [s]",
+                        y_label: "u [N]",
+                        series: vec![report::Series {
+                            x: &tr.t,
+                            y: &tr.u,
+                            color: report::SIMULATED,
+                            label: "u",
+                        }],
+                        monotone_x: true,
+                    },
+                    report::Panel {
+                        title: "phase plane".into(),
+                        x_label: "q [m]",
+                        y_label: "q' [m/s]",
+                        series: vec![report::Series {
+                            x: &tr.q,
+                            y: &tr.qd,
+                            color: report::SIMULATED,
+                            label: "q'",
+                        }],
+                        monotone_x: false,
+                    },
+                    report::Panel {
+                        title: "friction".into(),
+                        x_label: "q' [m/s]",
+                        y_label: "F_f [N]",
+                        series: vec![report::Series {
+                            x: &tr.qd,
+                            y: &tr.f,
+                            color: report::SIMULATED,
+                            label: "F",
+                        }],
+                        monotone_x: false,
+                    },
+                ];
+                report::draw_panels(p, 2, 2, "driven-mass run", &panels)?;
+                written.push(p.clone());
+            }
+            Ok(SimulateSummary {
+                kind: "driven_mass",
+                duration,
+                samples: tr.t.len(),
+                stick_fraction: fraction(&tr.mode),
+                stats: tr.stats,
+                written,
+            })
+        }
+    }
+}
+
+fn fraction(mode: &[i8]) -> f64 {
+    mode.iter().filter(|&&m| m == 0).count() as f64 / mode.len().max(1) as f64
+}
+
+/// A drive signal: CSV with columns `t` [s] and `u` [N], uniformly sampled.
+pub fn read_drive(path: &Path) -> Result<Drive> {
+    let table = io::read_table(path)?;
+    let t = table.column("t")?;
+    let u = table.column("u")?;
+    if t.len() < 2 {
+        return Err(Error::Input(crate::InputError {
+            file: table.file.clone(),
+            line: table.lines.first().copied(),
+            field: Some("t".into()),
+            message: "a drive needs at least two samples".into(),
+        }));
+    }
+    let dt = (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64;
+    for i in 1..t.len() {
+        let step = t[i] - t[i - 1];
+        if !(step > 0.0) || (step - dt).abs() > 0.01 * dt {
+            return Err(Error::Input(crate::InputError {
+                file: table.file.clone(),
+                line: Some(table.lines[i]),
+                field: Some("t".into()),
+                message: format!("the drive must be uniformly sampled: step {step} s where the mean step is {dt} s"),
+            }));
+        }
+    }
+    Ok(Drive::Samples {
+        t0: t[0],
+        dt,
+        u: u.to_vec(),
+    })
+}

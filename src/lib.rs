@@ -1,0 +1,15 @@
+//! frictionid: identify friction models from stick-slip recordings of brake-like rigs,
+//! simulate them exactly, and show where model and measurement disagree.
+//!
+//! The modules follow the data: [`io`] reads and writes files, [`model`] holds the
+//! friction models of MODEL.md, [`sim`] runs them, [`report`] draws them, and
+//! [`commands`] wires these into what the command line offers.
+
+pub mod commands;
+pub mod error;
+pub mod io;
+pub mod model;
+pub mod report;
+pub mod sim;
+
+pub use error::{Error, InputError, Result, SimError};

@@ -1,0 +1,359 @@
+//! The friction models of MODEL.md as types, in SI units.
+//!
+//! A [`ModelFile`] is what `identify` exports and `simulate` reads: the rig, its
+//! friction law, the effects of MODEL.md §2 that are switched on, and optionally the
+//! settings of a simulation run. Field names are MODEL.md's (`Ts_p`, `Tinf_n`, `mu0`).
+
+mod file;
+pub mod paper;
+
+pub use file::{parameter_names, parse_model, read_model, to_toml};
+
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// The constants of the 2-DOF belt rig (MODEL.md §1).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BeltRig {
+    /// Block mass [kg].
+    pub m: f64,
+    /// Angle-body moment of inertia about its pivot [kg m^2].
+    #[serde(rename = "J")]
+    pub j: f64,
+    /// Arm of the angle body's legs [m]: `y = r phi`.
+    pub r: f64,
+    /// Spring from the block to the base [N/m].
+    pub k1: f64,
+    /// Spring between block and angle body [N/m].
+    pub k2: f64,
+    /// Spring pressing the block on the belt through the angle body [N/m].
+    pub k3: f64,
+    /// Damper between block and angle body [N s/m].
+    #[serde(default)]
+    pub c1: f64,
+    /// Damper of the angle body [N s/m].
+    #[serde(default)]
+    pub c2: f64,
+}
+
+impl BeltRig {
+    /// The angle body's equivalent mass at the legs, `M = J / r^2`.
+    pub fn big_m(&self) -> f64 {
+        self.j / (self.r * self.r)
+    }
+}
+
+/// The linear branch `T_+(u) = Ts_p - min(u, vmax_p) (Ts_p - Tmin_p) / vmax_p`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TPlus {
+    #[serde(rename = "Ts_p")]
+    pub ts_p: f64,
+    #[serde(rename = "Tmin_p")]
+    pub tmin_p: f64,
+    pub vmax_p: f64,
+}
+
+impl TPlus {
+    /// Branch magnitude at slip speed `u`; for `u < 0` the line is extended so that the
+    /// right-hand side stays smooth across the switching surface.
+    pub fn eval(&self, u: f64) -> f64 {
+        self.ts_p - u.min(self.vmax_p) * (self.ts_p - self.tmin_p) / self.vmax_p
+    }
+}
+
+/// The double-exponential branch `T_-(u) = Tinf_n + A1 exp(-u/t1) + A2 exp(-u/t2)`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TMinus {
+    #[serde(rename = "Tinf_n")]
+    pub tinf_n: f64,
+    #[serde(rename = "A1")]
+    pub a1: f64,
+    #[serde(rename = "A2")]
+    pub a2: f64,
+    pub t1: f64,
+    pub t2: f64,
+}
+
+impl TMinus {
+    pub fn eval(&self, u: f64) -> f64 {
+        self.tinf_n + self.a1 * (-u / self.t1).exp() + self.a2 * (-u / self.t2).exp()
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BeltFriction {
+    /// Nominal friction coefficient: the normal-force change `dN` adds `mu0 dN`.
+    pub mu0: f64,
+    pub t_plus: TPlus,
+    pub t_minus: TMinus,
+}
+
+/// `stribeck`: the linear branch T+ replaced by `Tc + (Ts - Tc) exp(-(u/vs)^delta)`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Stribeck {
+    #[serde(rename = "Tc")]
+    pub tc: f64,
+    #[serde(rename = "Ts")]
+    pub ts: f64,
+    pub vs: f64,
+    pub delta: f64,
+}
+
+impl Stribeck {
+    pub fn eval(&self, u: f64) -> f64 {
+        self.tc + (self.ts - self.tc) * (-(u.abs() / self.vs).powf(self.delta)).exp()
+    }
+}
+
+/// `dwell_time`: static friction times `1 + g (1 - exp(-t_s / tau))`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DwellTime {
+    pub g: f64,
+    pub tau: f64,
+}
+
+/// `frictional_memory`: `tau dT~/dt = T_s(u) - T~` during slip.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FrictionalMemory {
+    pub tau: f64,
+}
+
+/// `fade`: friction times `1 - d (1 - exp(-s / s0))`, s the sliding distance.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Fade {
+    pub d: f64,
+    pub s0: f64,
+}
+
+/// `belt_speed_ripple`: `v_b(t) = v_b (1 + eps sin(2 pi f t + psi))`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BeltSpeedRipple {
+    pub eps: f64,
+    pub f: f64,
+    #[serde(default)]
+    pub psi: f64,
+}
+
+/// `pivot_friction`: `-Fp tanh(w / 1e-3)` in the angle-body equation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PivotFriction {
+    #[serde(rename = "Fp")]
+    pub fp: f64,
+}
+
+/// The effects of MODEL.md §2 that are switched on (absent = off).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Effects {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stribeck: Option<Stribeck>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dwell_time: Option<DwellTime>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub frictional_memory: Option<FrictionalMemory>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fade: Option<Fade>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub belt_speed_ripple: Option<BeltSpeedRipple>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pivot_friction: Option<PivotFriction>,
+}
+
+/// The belt rig's friction model.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BeltModel {
+    pub rig: BeltRig,
+    pub friction: BeltFriction,
+    #[serde(default)]
+    pub effects: Effects,
+}
+
+impl BeltModel {
+    /// Branch magnitude for slip direction `sign` (+1: `v_rel > 0`, T+; -1: T-) at
+    /// slip speed `u`, with the `stribeck` effect in place of the linear branch.
+    pub fn branch(&self, sign: f64, u: f64) -> f64 {
+        if sign > 0.0 {
+            match &self.effects.stribeck {
+                Some(s) => s.eval(u),
+                None => self.friction.t_plus.eval(u),
+            }
+        } else {
+            self.friction.t_minus.eval(u)
+        }
+    }
+}
+
+/// The driven-mass rig (MODEL.md §3): `M q'' = u - F_f(q') - offset`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DrivenRig {
+    /// Moving mass [kg].
+    #[serde(rename = "M")]
+    pub big_m: f64,
+}
+
+/// `F_f = Fc sgn(q') + Fv q'`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DrivenFriction {
+    #[serde(rename = "Fc")]
+    pub fc: f64,
+    #[serde(rename = "Fv")]
+    pub fv: f64,
+    #[serde(default)]
+    pub offset: f64,
+}
+
+/// `asymmetry`: Coulomb and viscous friction by direction.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Asymmetry {
+    #[serde(rename = "Fc_p")]
+    pub fc_p: f64,
+    #[serde(rename = "Fc_n")]
+    pub fc_n: f64,
+    #[serde(rename = "Fv_p")]
+    pub fv_p: f64,
+    #[serde(rename = "Fv_n")]
+    pub fv_n: f64,
+}
+
+/// `stribeck` on the driven mass: Coulomb level `Fc + (Fs - Fc) exp(-(|q'|/vs)^delta)`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DrivenStribeck {
+    #[serde(rename = "Fs")]
+    pub fs: f64,
+    pub vs: f64,
+    pub delta: f64,
+}
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DrivenEffects {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub asymmetry: Option<Asymmetry>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stribeck: Option<DrivenStribeck>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DrivenModel {
+    pub rig: DrivenRig,
+    pub friction: DrivenFriction,
+    #[serde(default)]
+    pub effects: DrivenEffects,
+}
+
+impl DrivenModel {
+    /// Coulomb level and viscous coefficient for motion direction `sign` at speed `u`.
+    pub fn friction_terms(&self, sign: f64, u: f64) -> (f64, f64) {
+        let (fc, fv) = match &self.effects.asymmetry {
+            Some(a) if sign > 0.0 => (a.fc_p, a.fv_p),
+            Some(a) => (a.fc_n, a.fv_n),
+            None => (self.friction.fc, self.friction.fv),
+        };
+        match &self.effects.stribeck {
+            Some(s) => (
+                fc + (s.fs - fc) * (-(u.abs() / s.vs).powf(s.delta)).exp(),
+                fv,
+            ),
+            None => (fc, fv),
+        }
+    }
+}
+
+/// The drive of a driven-mass simulation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SineDrive {
+    /// Amplitude [N].
+    pub amplitude: f64,
+    /// Frequency [Hz].
+    pub frequency: f64,
+    /// Constant part [N].
+    #[serde(default)]
+    pub bias: f64,
+}
+
+/// Initial state of a simulation; absent values are 0 (at rest, springs relaxed).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Initial {
+    #[serde(default)]
+    pub x: f64,
+    #[serde(default)]
+    pub v: f64,
+    #[serde(default)]
+    pub phi: f64,
+    #[serde(default)]
+    pub w: f64,
+}
+
+/// Settings of a simulation run kept with a model (`simulate` flags override them).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimulationSpec {
+    /// Belt velocity [m/s] (belt rig).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub v_b: Option<f64>,
+    /// Length of the run [s].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub duration: Option<f64>,
+    /// Output samples per second [Hz].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rate: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub initial: Option<Initial>,
+    /// Drive force of a driven-mass run (when no drive signal is given).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub drive: Option<SineDrive>,
+}
+
+/// A model of either rig kind.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Model {
+    Belt(BeltModel),
+    DrivenMass(DrivenModel),
+}
+
+impl Model {
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Model::Belt(_) => "belt",
+            Model::DrivenMass(_) => "driven_mass",
+        }
+    }
+}
+
+/// The contents of a model file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ModelFile {
+    pub model: Model,
+    /// Standard errors of identified parameters, by parameter name.
+    pub stderr: BTreeMap<String, f64>,
+    pub simulation: SimulationSpec,
+}
+
+/// The built-in presets, by name.
+pub fn preset(name: &str) -> Option<ModelFile> {
+    match name {
+        "paper" => Some(paper::preset()),
+        _ => None,
+    }
+}
+
+/// Names accepted by [`preset`].
+pub const PRESETS: &[&str] = &["paper"];

@@ -1,0 +1,378 @@
+//! The 2-DOF belt rig of MODEL.md §1 as a hybrid system, with every effect of §2.
+//!
+//! State (component: meaning): 0 t, 1 x, 2 v, 3 y, 4 w, 5 s (sliding distance, for
+//! `fade`), 6 T~ (the lagged friction of `frictional_memory`), 7 W_f (work done by
+//! friction on the block), 8 W_d (work dissipated by the dampers and the pivot). The
+//! last two integrate power so that the energy balance can be checked exactly:
+//! `E(t) - E(0) = W_f - W_d` with `E` the mechanical energy.
+//!
+//! Within a slip mode the friction sign is the mode's, not `sgn(v_rel)`: the right-hand
+//! side is then smooth up to and across the switching surface, which the dense output,
+//! the root search and Hénon's step all need.
+
+use super::hybrid::HybridSystem;
+use crate::model::BeltModel;
+
+pub const T: usize = 0;
+pub const X: usize = 1;
+pub const V: usize = 2;
+pub const Y: usize = 3;
+pub const W: usize = 4;
+pub const S: usize = 5;
+pub const TM: usize = 6;
+pub const WF: usize = 7;
+pub const WD: usize = 8;
+pub const DIM: usize = 9;
+
+/// Width of the pivot's smoothed sign, MODEL.md §2 (`tanh(w / 1e-3)`).
+const PIVOT_W: f64 = 1e-3;
+
+/// Stick, or slip in the direction of `v_rel`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Phase {
+    Stick,
+    /// `v_rel > 0`, branch T+.
+    SlipPos,
+    /// `v_rel < 0`, branch T-.
+    SlipNeg,
+}
+
+impl Phase {
+    /// The output code: sgn(v_rel), 0 in stick.
+    pub fn code(self) -> i8 {
+        match self {
+            Phase::Stick => 0,
+            Phase::SlipPos => 1,
+            Phase::SlipNeg => -1,
+        }
+    }
+    fn sign(self) -> f64 {
+        self.code() as f64
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Mode {
+    pub phase: Phase,
+    /// When the current stick phase began (for `dwell_time`).
+    pub since: f64,
+}
+
+/// The stick-phase quantities at one state: required force, limits, and their rates.
+#[derive(Clone, Copy, Debug)]
+pub struct StickLimits {
+    pub f_req: f64,
+    pub lo: f64,
+    pub hi: f64,
+    pub f_req_rate: f64,
+    pub lo_rate: f64,
+    pub hi_rate: f64,
+}
+
+pub struct BeltSystem {
+    pub model: BeltModel,
+    pub v_b: f64,
+    /// Force scale: the larger static value.
+    f_scale: f64,
+}
+
+impl BeltSystem {
+    pub fn new(model: BeltModel, v_b: f64) -> Self {
+        let f_scale = model
+            .branch(1.0, 0.0)
+            .max(model.branch(-1.0, 0.0))
+            .max(1e-300);
+        BeltSystem {
+            model,
+            v_b,
+            f_scale,
+        }
+    }
+
+    /// Belt velocity and its first two derivatives at `t`.
+    pub fn belt(&self, t: f64) -> (f64, f64, f64) {
+        match &self.model.effects.belt_speed_ripple {
+            None => (self.v_b, 0.0, 0.0),
+            Some(r) => {
+                let om = 2.0 * std::f64::consts::PI * r.f;
+                let ph = om * t + r.psi;
+                let (s, c) = ph.sin_cos();
+                (
+                    self.v_b * (1.0 + r.eps * s),
+                    self.v_b * r.eps * om * c,
+                    -self.v_b * r.eps * om * om * s,
+                )
+            }
+        }
+    }
+
+    fn fade(&self, s: f64) -> f64 {
+        match &self.model.effects.fade {
+            Some(f) => 1.0 - f.d * (1.0 - (-s / f.s0).exp()),
+            None => 1.0,
+        }
+    }
+
+    /// `dwell_time` factor and its rate after `ts` in stick.
+    fn dwell(&self, ts: f64) -> (f64, f64) {
+        match &self.model.effects.dwell_time {
+            Some(d) => {
+                let e = (-ts.max(0.0) / d.tau).exp();
+                (1.0 + d.g * (1.0 - e), d.g * e / d.tau)
+            }
+            None => (1.0, 0.0),
+        }
+    }
+
+    fn pivot(&self, w: f64) -> f64 {
+        match &self.model.effects.pivot_friction {
+            Some(p) => -p.fp * (w / PIVOT_W).tanh(),
+            None => 0.0,
+        }
+    }
+
+    /// The static magnitude of branch `sign` at preload, with fade and dwell.
+    fn static_value(&self, sign: f64, x: &[f64; DIM], since: f64) -> f64 {
+        self.model.branch(sign, 0.0) * self.fade(x[S]) * self.dwell(x[T] - since).0
+    }
+
+    /// The spring and damper force on the block, `k1 x + k2 (x - y) + c1 (v - w)`.
+    fn spring_force(&self, x: f64, v: f64, y: f64, w: f64) -> f64 {
+        let r = &self.model.rig;
+        r.k1 * x + r.k2 * (x - y) + r.c1 * (v - w)
+    }
+
+    /// The friction force F of the belt on the block in `mode`.
+    pub fn friction(&self, mode: &Mode, x: &[f64; DIM]) -> f64 {
+        match mode.phase {
+            Phase::Stick => self.stick_limits(mode, x).f_req,
+            p => {
+                let sign = p.sign();
+                let (vb, _, _) = self.belt(x[T]);
+                let r = &self.model.rig;
+                let dn = r.k3 * x[Y] + r.c2 * x[W];
+                let t = match &self.model.effects.frictional_memory {
+                    Some(_) => x[TM],
+                    None => self.model.branch(sign, sign * (x[V] - vb)) * self.fade(x[S]),
+                };
+                -sign * (t + self.model.friction.mu0 * dn).max(0.0)
+            }
+        }
+    }
+
+    /// F_req, the stick interval [lo, hi] (clamped at lift-off), and their rates.
+    pub fn stick_limits(&self, mode: &Mode, x: &[f64; DIM]) -> StickLimits {
+        let r = &self.model.rig;
+        let (vb, vbd, vbdd) = self.belt(x[T]);
+        let big_m = r.big_m();
+        let w_rate = (r.k2 * (x[X] - x[Y]) + r.c1 * (vb - x[W]) - r.k3 * x[Y] - r.c2 * x[W]
+            + self.pivot(x[W]))
+            / big_m;
+        let f_req = r.m * vbd + self.spring_force(x[X], vb, x[Y], x[W]);
+        let f_req_rate = r.m * vbdd + r.k1 * vb + r.k2 * (vb - x[W]) + r.c1 * (vbd - w_rate);
+        let mu0 = self.model.friction.mu0;
+        let dn = r.k3 * x[Y] + r.c2 * x[W];
+        let dn_rate = r.k3 * x[W] + r.c2 * w_rate;
+        let fade = self.fade(x[S]);
+        let (dw, dw_rate) = self.dwell(x[T] - mode.since);
+        let limit = |sign: f64| {
+            let t0 = self.model.branch(sign, 0.0) * fade;
+            let raw = t0 * dw + mu0 * dn;
+            if raw > 0.0 {
+                (raw, t0 * dw_rate + mu0 * dn_rate)
+            } else {
+                (0.0, 0.0)
+            }
+        };
+        let (hi, hi_rate) = limit(-1.0);
+        let (lo, lo_rate) = limit(1.0);
+        StickLimits {
+            f_req,
+            lo: -lo,
+            hi,
+            f_req_rate,
+            lo_rate: -lo_rate,
+            hi_rate,
+        }
+    }
+
+    /// The phase at a state with `v_rel = 0`: stick if F_req lies inside the stick
+    /// interval, else slip towards the limit it exceeds. On a limit (within round-off)
+    /// the rates decide, so the phase chosen is not left at the same instant. After
+    /// repeated switchings at one instant (`chatter`), the interval is taken as closed
+    /// with a wider tolerance and stick wins: the physical outcome of an accumulation of
+    /// switchings is sticking.
+    pub fn classify_at_rest(&self, x: &[f64; DIM], since: f64, chatter: u32) -> Phase {
+        let l = self.stick_limits(
+            &Mode {
+                phase: Phase::Stick,
+                since,
+            },
+            x,
+        );
+        let settle = chatter >= 3;
+        let eps = if settle { 1e-9 } else { 1e-13 } * self.f_scale;
+        if l.f_req > l.hi + eps {
+            Phase::SlipNeg
+        } else if l.f_req < l.lo - eps {
+            Phase::SlipPos
+        } else if !settle && l.f_req >= l.hi - eps && l.f_req_rate > l.hi_rate {
+            Phase::SlipNeg
+        } else if !settle && l.f_req <= l.lo + eps && l.f_req_rate < l.lo_rate {
+            Phase::SlipPos
+        } else {
+            Phase::Stick
+        }
+    }
+
+    /// Mechanical energy `E = m v^2/2 + M w^2/2 + k1 x^2/2 + k2 (x-y)^2/2 + k3 y^2/2`.
+    pub fn energy(&self, x: &[f64; DIM]) -> f64 {
+        let r = &self.model.rig;
+        0.5 * (r.m * x[V] * x[V]
+            + r.big_m() * x[W] * x[W]
+            + r.k1 * x[X] * x[X]
+            + r.k2 * (x[X] - x[Y]) * (x[X] - x[Y])
+            + r.k3 * x[Y] * x[Y])
+    }
+
+    fn enter(&self, phase: Phase, x: &mut [f64; DIM], since: f64) -> Mode {
+        if phase == Phase::Stick {
+            x[V] = self.belt(x[T]).0;
+            return Mode { phase, since: x[T] };
+        }
+        if self.model.effects.frictional_memory.is_some() {
+            // T~ starts at the static value it broke away from.
+            x[TM] = self.static_value(phase.sign(), x, since);
+        }
+        Mode { phase, since }
+    }
+}
+
+impl HybridSystem<DIM> for BeltSystem {
+    type Mode = Mode;
+
+    fn rhs(&self, mode: &Mode, x: &[f64; DIM], dx: &mut [f64; DIM]) {
+        let r = &self.model.rig;
+        let (vb, vbd, _) = self.belt(x[T]);
+        let v = if mode.phase == Phase::Stick { vb } else { x[V] };
+        let f = self.friction(mode, x);
+        let pivot = self.pivot(x[W]);
+        dx[T] = 1.0;
+        dx[X] = v;
+        dx[V] = if mode.phase == Phase::Stick {
+            vbd
+        } else {
+            (f - self.spring_force(x[X], v, x[Y], x[W])) / r.m
+        };
+        dx[Y] = x[W];
+        dx[W] = (r.k2 * (x[X] - x[Y]) + r.c1 * (v - x[W]) - r.k3 * x[Y] - r.c2 * x[W] + pivot)
+            / r.big_m();
+        let u = mode.phase.sign() * (v - vb);
+        dx[S] = if mode.phase == Phase::Stick { 0.0 } else { u };
+        dx[TM] = match (&self.model.effects.frictional_memory, mode.phase) {
+            (Some(m), Phase::SlipPos | Phase::SlipNeg) => {
+                let sign = mode.phase.sign();
+                (self.model.branch(sign, u) * self.fade(x[S]) - x[TM]) / m.tau
+            }
+            _ => 0.0,
+        };
+        dx[WF] = v * f;
+        dx[WD] = r.c1 * (v - x[W]) * (v - x[W]) + r.c2 * x[W] * x[W] - pivot * x[W];
+    }
+
+    fn n_events(&self, mode: &Mode) -> usize {
+        match mode.phase {
+            Phase::Stick => 2,
+            _ => 1,
+        }
+    }
+
+    fn event(&self, mode: &Mode, k: usize, x: &[f64; DIM]) -> f64 {
+        match mode.phase {
+            Phase::Stick => {
+                let l = self.stick_limits(mode, x);
+                if k == 0 {
+                    l.hi - l.f_req
+                } else {
+                    l.f_req - l.lo
+                }
+            }
+            p => p.sign() * (x[V] - self.belt(x[T]).0),
+        }
+    }
+
+    fn event_rate(&self, mode: &Mode, k: usize, x: &[f64; DIM], dx: &[f64; DIM]) -> f64 {
+        match mode.phase {
+            Phase::Stick => {
+                let l = self.stick_limits(mode, x);
+                if k == 0 {
+                    l.hi_rate - l.f_req_rate
+                } else {
+                    l.f_req_rate - l.lo_rate
+                }
+            }
+            p => p.sign() * (dx[V] - self.belt(x[T]).1),
+        }
+    }
+
+    fn event_tol(&self, mode: &Mode, _k: usize) -> f64 {
+        match mode.phase {
+            Phase::Stick => 1e-12 * self.f_scale,
+            _ => 1e-12 * self.scales()[V],
+        }
+    }
+
+    fn switch(&self, mode: &Mode, k: usize, x: &mut [f64; DIM], chatter: u32) -> Mode {
+        let phase = match mode.phase {
+            Phase::Stick if k == 0 => Phase::SlipNeg,
+            Phase::Stick => Phase::SlipPos,
+            _ => {
+                x[V] = self.belt(x[T]).0;
+                self.classify_at_rest(x, x[T], chatter)
+            }
+        };
+        self.enter(phase, x, mode.since)
+    }
+
+    fn initial_mode(&self, x: &mut [f64; DIM]) -> Mode {
+        let v_rel = x[V] - self.belt(x[T]).0;
+        let phase = if v_rel > 0.0 {
+            Phase::SlipPos
+        } else if v_rel < 0.0 {
+            Phase::SlipNeg
+        } else {
+            self.classify_at_rest(x, x[T], 0)
+        };
+        self.enter(phase, x, x[T])
+    }
+
+    fn scales(&self) -> [f64; DIM] {
+        let r = &self.model.rig;
+        let omega = ((r.k1 + r.k2) / r.m).sqrt();
+        let len = self.f_scale / r.k1;
+        let vel = (len * omega).max(self.v_b.abs());
+        [
+            1.0 / omega,
+            len,
+            vel,
+            len,
+            vel,
+            len,
+            self.f_scale,
+            self.f_scale * len,
+            self.f_scale * len,
+        ]
+    }
+
+    fn describe(&self, mode: &Mode, x: &[f64; DIM]) -> String {
+        format!(
+            "{:?}, x = {:.6e} m, v = {:.6e} m/s, phi = {:.6e} rad, w = {:.6e} m/s, v_b = {:.6e} m/s",
+            mode.phase,
+            x[X],
+            x[V],
+            x[Y] / self.model.rig.r,
+            x[W],
+            self.belt(x[T]).0
+        )
+    }
+}

@@ -1,0 +1,521 @@
+//! The non-smooth engine: adaptive Dormand-Prince within a mode, switching functions
+//! watched on the dense output, and the switching point reached by Hénon's method.
+//!
+//! **Hénon's method** (M. Hénon, "On the numerical computation of Poincaré maps",
+//! Physica D 5 (1982) 412-414): once a step has bracketed a root of a switching function
+//! `g`, the last step is taken with `g` itself as the independent variable,
+//! `dX/dg = f(X) / (dg/dt)`, from `g(X_a)` to exactly 0. The step lands on the surface
+//! with the integrator's own local error instead of an interpolation or an iteration
+//! error. Time is component 0 of the state, so it is integrated like any other
+//! coordinate in the swapped system.
+//!
+//! **Switching policy** (what keeps grazing and repeated switching from stalling):
+//! 1. A switching function is positive inside its mode. A step triggers it when a sample
+//!    of `g` on the dense output goes from `> 0` to `<= 0`, or from "zero within
+//!    `event_tol`" at the start of the step to clearly negative (a mode entered on its own
+//!    boundary that then leaves it). A tangential touch that never goes negative does not
+//!    trigger, so a grazing contact does not switch.
+//! 2. The new mode is chosen by the system from the value *and rate* of its constraint
+//!    functions (`HybridSystem::switch`), so it is consistent to first order and is not
+//!    left again at the same instant.
+//! 3. Consecutive switchings closer together than `instant` are counted (`chatter`) and
+//!    the count is handed to the system, which then decides with a closed tolerance
+//!    interval (see `belt::BeltSystem::classify_at_rest`). Past `max_chatter` the run
+//!    stops with an error naming the time and the state instead of looping.
+//! 4. Work is bounded: at most `max_steps` steps in all and a step never shorter than
+//!    `h_min`; either limit stops the run with the time and the state.
+
+use super::dopri5::{self, Step};
+use crate::error::SimError;
+
+/// A piecewise-smooth system as a set of modes, each with a smooth right-hand side and
+/// switching functions.
+pub trait HybridSystem<const N: usize> {
+    type Mode: Copy + PartialEq + std::fmt::Debug;
+    /// Right-hand side in `mode`; component 0 is time, so `dx[0] = 1`.
+    fn rhs(&self, mode: &Self::Mode, x: &[f64; N], dx: &mut [f64; N]);
+    fn n_events(&self, mode: &Self::Mode) -> usize;
+    /// Switching function `k` of `mode`: positive while the mode holds.
+    fn event(&self, mode: &Self::Mode, k: usize, x: &[f64; N]) -> f64;
+    /// Its time derivative along the mode's flow, `dx` being `rhs` at `x`.
+    fn event_rate(&self, mode: &Self::Mode, k: usize, x: &[f64; N], dx: &[f64; N]) -> f64;
+    /// `|g|` below which switching function `k` counts as zero.
+    fn event_tol(&self, mode: &Self::Mode, k: usize) -> f64;
+    /// The mode after switching function `k` reached zero at `x`; may project `x` onto
+    /// the surface (for example `v = v_b` on entering stick). `chatter` counts the
+    /// switchings that came just before at the same instant.
+    fn switch(&self, mode: &Self::Mode, k: usize, x: &mut [f64; N], chatter: u32) -> Self::Mode;
+    fn initial_mode(&self, x: &mut [f64; N]) -> Self::Mode;
+    /// Characteristic magnitude of each component; absolute tolerances are `rtol * scale`.
+    fn scales(&self) -> [f64; N];
+    /// The state in words, for error messages.
+    fn describe(&self, mode: &Self::Mode, x: &[f64; N]) -> String;
+}
+
+/// Integrator settings; build with `Settings::new` and the checked `with_*` methods.
+#[derive(Clone, Debug)]
+pub struct Settings {
+    pub(crate) rtol: f64,
+    pub(crate) h_fixed: Option<f64>,
+    pub(crate) h_max: f64,
+    pub(crate) max_steps: u64,
+    pub(crate) max_chatter: u32,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            rtol: 1e-10,
+            h_fixed: None,
+            h_max: f64::INFINITY,
+            max_steps: 200_000_000,
+            max_chatter: 12,
+        }
+    }
+}
+
+impl Settings {
+    pub fn new() -> Self {
+        Self::default()
+    }
+    /// Relative tolerance of the local error, in [1e-15, 1e-2].
+    pub fn with_rtol(mut self, rtol: f64) -> Result<Self, String> {
+        if !(1e-15..=1e-2).contains(&rtol) {
+            return Err(format!("rtol must be in [1e-15, 1e-2], got {rtol}"));
+        }
+        self.rtol = rtol;
+        Ok(self)
+    }
+    /// Fixed step size (no error control), for convergence studies.
+    pub fn with_fixed_step(mut self, h: f64) -> Result<Self, String> {
+        if !(h > 0.0 && h.is_finite()) {
+            return Err(format!("fixed step must be positive and finite, got {h}"));
+        }
+        self.h_fixed = Some(h);
+        Ok(self)
+    }
+    /// Upper bound of the step size (a recorded drive signal needs it at its sampling).
+    pub fn with_max_step(mut self, h: f64) -> Result<Self, String> {
+        if !(h > 0.0) {
+            return Err(format!("maximum step must be positive, got {h}"));
+        }
+        self.h_max = h;
+        Ok(self)
+    }
+    pub fn with_max_steps(mut self, n: u64) -> Result<Self, String> {
+        if n == 0 {
+            return Err("max_steps must be at least 1".into());
+        }
+        self.max_steps = n;
+        Ok(self)
+    }
+}
+
+/// What a run cost.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct Stats {
+    pub steps: u64,
+    pub rejected: u64,
+    pub switchings: u64,
+    pub henon_steps: u64,
+    /// Switchings located by the dense output because Hénon's step could not be taken
+    /// (the switching function was not monotone over the step, or its rate vanished).
+    pub henon_fallbacks: u64,
+    /// Switchings at the same instant as the one before (see the policy above).
+    pub chatter: u64,
+}
+
+/// What the engine reports while it runs.
+pub trait Observer<const N: usize, M> {
+    /// The state at an output time.
+    fn sample(&mut self, x: &[f64; N], mode: &M);
+    /// A switching at `x` (on the surface) from `from` to `to`.
+    fn switched(&mut self, _x: &[f64; N], _from: &M, _to: &M) {}
+    /// Called every few hundred steps with the current time.
+    fn progress(&mut self, _t: f64) {}
+}
+
+/// Output times `t0 + k dt`, k = 0, 1, ...
+#[derive(Clone, Copy, Debug)]
+pub struct Grid {
+    pub t0: f64,
+    pub dt: f64,
+}
+
+struct Emitter {
+    grid: Option<Grid>,
+    next: u64,
+}
+
+impl Emitter {
+    fn next_time(&self) -> f64 {
+        match self.grid {
+            Some(g) => g.t0 + self.next as f64 * g.dt,
+            None => f64::INFINITY,
+        }
+    }
+    /// Emit every grid time in (or at the start of) the step up to `t_upto` from its
+    /// dense output.
+    fn emit<const N: usize, M, O: Observer<N, M>>(
+        &mut self,
+        s: &Step<N>,
+        t_upto: f64,
+        mode: &M,
+        obs: &mut O,
+    ) {
+        let t0 = s.y0[0];
+        loop {
+            let t = self.next_time();
+            if t > t_upto * (1.0 + 4.0 * f64::EPSILON)
+                + 4.0 * f64::EPSILON * f64::MIN_POSITIVE.max(t_upto.abs())
+            {
+                break;
+            }
+            let theta = if s.h != 0.0 {
+                ((t - t0) / s.h).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let mut x = s.dense(theta);
+            x[0] = t;
+            obs.sample(&x, mode);
+            self.next += 1;
+        }
+    }
+}
+
+/// Run `sys` from `x0` to time `t_end`, sampling on `grid`.
+pub fn run<const N: usize, S: HybridSystem<N>, O: Observer<N, S::Mode>>(
+    sys: &S,
+    x0: [f64; N],
+    t_end: f64,
+    grid: Option<Grid>,
+    settings: &Settings,
+    obs: &mut O,
+) -> Result<Stats, SimError> {
+    let mut x = x0;
+    let mut mode = sys.initial_mode(&mut x);
+    let scales = sys.scales();
+    let rtol = settings.rtol;
+    let mut atol = [0.0; N];
+    for i in 0..N {
+        atol[i] = rtol * scales[i];
+    }
+    let t_scale = scales[0];
+    let h_min = 1e-14 * t_scale.max(t_end.abs());
+    let instant = 1e-12 * t_scale.max(t_end.abs());
+    let mut stats = Stats::default();
+    let mut emitter = Emitter { grid, next: 0 };
+    let mut f0 = [0.0; N];
+    sys.rhs(&mode, &x, &mut f0);
+    let mut h = settings
+        .h_fixed
+        .unwrap_or((0.01 * rtol.powf(0.2) * t_scale).min(settings.h_max));
+    let mut chatter = 0u32;
+    let mut last_switch = f64::NEG_INFINITY;
+
+    // The initial sample, if the grid starts here.
+    if emitter.next_time() <= x[0] {
+        let s = Step::<N>::constant(x);
+        emitter.emit(&s, x[0], &mode, obs);
+    }
+
+    while x[0] < t_end {
+        let t = x[0];
+        let remaining = t_end - t;
+        h = h.min(settings.h_max);
+        if h > remaining || h * 1.01 >= remaining {
+            h = remaining;
+        }
+        if settings.h_fixed.is_none() && h < h_min && h < remaining {
+            return Err(stop(
+                sys,
+                &mode,
+                &x,
+                "the step size collapsed below 1e-14 of the time scale",
+            ));
+        }
+        stats.steps += 1;
+        if stats.steps > settings.max_steps {
+            return Err(stop(
+                sys,
+                &mode,
+                &x,
+                &format!("more than {} steps", settings.max_steps),
+            ));
+        }
+        if stats.steps % 512 == 0 {
+            obs.progress(t);
+        }
+        let mut f = |y: &[f64; N], d: &mut [f64; N]| sys.rhs(&mode, y, d);
+        let s = dopri5::step(&mut f, &x, &f0, h, rtol, &atol);
+        if settings.h_fixed.is_none() && !(s.err <= 1.0) {
+            stats.rejected += 1;
+            h *= if s.err.is_nan() {
+                0.2
+            } else {
+                dopri5::step_factor(s.err).min(1.0)
+            };
+            continue;
+        }
+        match first_crossing(sys, &mode, &s) {
+            Some((k, theta)) => {
+                let mut xe = land(
+                    sys,
+                    &mode,
+                    k,
+                    &s,
+                    theta,
+                    rtol,
+                    &atol,
+                    settings.h_fixed.is_some(),
+                    &mut stats,
+                );
+                emitter.emit(&s, xe[0], &mode, obs);
+                chatter = if xe[0] - last_switch <= instant {
+                    chatter + 1
+                } else {
+                    0
+                };
+                if chatter > 0 {
+                    stats.chatter += 1;
+                }
+                if chatter > settings.max_chatter {
+                    return Err(stop(
+                        sys,
+                        &mode,
+                        &xe,
+                        &format!(
+                            "{} switchings at one instant: the switching accumulates (Zeno point)",
+                            chatter
+                        ),
+                    ));
+                }
+                let new_mode = sys.switch(&mode, k, &mut xe, chatter);
+                obs.switched(&xe, &mode, &new_mode);
+                stats.switchings += 1;
+                last_switch = xe[0];
+                mode = new_mode;
+                x = xe;
+                sys.rhs(&mode, &x, &mut f0);
+                // Keep the step size: the new mode's time scale is the same physics.
+            }
+            None => {
+                emitter.emit(&s, s.y0[0] + h, &mode, obs);
+                x = s.y1;
+                x[0] = if h == remaining { t_end } else { t + h };
+                f0 = s.f1;
+                if settings.h_fixed.is_none() {
+                    h *= dopri5::step_factor(s.err);
+                }
+            }
+        }
+    }
+    Ok(stats)
+}
+
+fn stop<const N: usize, S: HybridSystem<N>>(
+    sys: &S,
+    mode: &S::Mode,
+    x: &[f64; N],
+    why: &str,
+) -> SimError {
+    SimError {
+        t: x[0],
+        message: why.to_string(),
+        state: sys.describe(mode, x),
+    }
+}
+
+/// Samples per step at which switching functions are checked on the dense output, so
+/// that a function crossing zero twice within one step is still seen.
+const SAMPLES: usize = 4;
+
+/// The earliest switching function that leaves its mode within the step, and the
+/// fraction of the step at which it reaches zero.
+fn first_crossing<const N: usize, S: HybridSystem<N>>(
+    sys: &S,
+    mode: &S::Mode,
+    s: &Step<N>,
+) -> Option<(usize, f64)> {
+    let mut best: Option<(usize, f64)> = None;
+    for k in 0..sys.n_events(mode) {
+        let tol = sys.event_tol(mode, k);
+        let g_at = |theta: f64| {
+            let mut y = if theta == 0.0 {
+                s.y0
+            } else if theta == 1.0 {
+                s.y1
+            } else {
+                s.dense(theta)
+            };
+            y[0] = s.y0[0] + theta * s.h;
+            sys.event(mode, k, &y)
+        };
+        let mut ta = 0.0;
+        let mut ga = g_at(0.0);
+        if ga < -tol {
+            // Clearly on the wrong side at the start: the switching is here.
+            return Some((k, 0.0));
+        }
+        for j in 1..=SAMPLES {
+            let tb = j as f64 / SAMPLES as f64;
+            if let Some((_, bt)) = best {
+                if ta >= bt {
+                    break;
+                }
+            }
+            let gb = g_at(tb);
+            let crosses = (ga > 0.0 && gb <= 0.0) || (ta == 0.0 && ga.abs() <= tol && gb < -tol);
+            if crosses {
+                let theta = if ga <= 0.0 {
+                    0.0
+                } else {
+                    illinois(&g_at, ta, ga, tb, gb)
+                };
+                if best.map_or(true, |(_, bt)| theta < bt) {
+                    best = Some((k, theta));
+                }
+                break;
+            }
+            ta = tb;
+            ga = gb;
+        }
+    }
+    best
+}
+
+/// Illinois variant of regula falsi on a bracket with `ga > 0 >= gb`; returns the left
+/// end of the final bracket's root estimate.
+fn illinois(g: &impl Fn(f64) -> f64, mut a: f64, mut ga: f64, mut b: f64, mut gb: f64) -> f64 {
+    let mut side = 0i8;
+    for _ in 0..200 {
+        if (b - a).abs() <= 4.0 * f64::EPSILON {
+            break;
+        }
+        let c = (a * gb - b * ga) / (gb - ga);
+        let c = if c.is_finite() && c > a && c < b {
+            c
+        } else {
+            0.5 * (a + b)
+        };
+        let gc = g(c);
+        if gc > 0.0 {
+            a = c;
+            ga = gc;
+            if side == -1 {
+                gb *= 0.5;
+            }
+            side = -1;
+        } else {
+            b = c;
+            gb = gc;
+            if side == 1 {
+                ga *= 0.5;
+            }
+            side = 1;
+        }
+    }
+    if gb == 0.0 {
+        b
+    } else {
+        a + (b - a) * ga / (ga - gb).max(f64::MIN_POSITIVE)
+    }
+}
+
+/// The state on the switching surface of event `k`, reached by Hénon's step.
+#[allow(clippy::too_many_arguments)]
+fn land<const N: usize, S: HybridSystem<N>>(
+    sys: &S,
+    mode: &S::Mode,
+    k: usize,
+    s: &Step<N>,
+    theta: f64,
+    rtol: f64,
+    atol: &[f64; N],
+    fixed: bool,
+    stats: &mut Stats,
+) -> [f64; N] {
+    let dense_at = |th: f64| {
+        let mut y = s.dense(th);
+        y[0] = s.y0[0] + th * s.h;
+        y
+    };
+    let tol = sys.event_tol(mode, k);
+    // Hénon's step needs g strictly decreasing from the start point to the root.
+    let monotone = |from: f64| {
+        (0..=4).all(|j| {
+            let th = from + (theta - from) * j as f64 / 4.0;
+            let y = dense_at(th);
+            let mut d = [0.0; N];
+            sys.rhs(mode, &y, &mut d);
+            sys.event_rate(mode, k, &y, &d) < 0.0
+        })
+    };
+    if theta > 0.0 && sys.event(mode, k, &s.y0) > tol && monotone(0.0) {
+        if let Some(x) = henon(sys, mode, k, s.y0, rtol, atol, fixed) {
+            stats.henon_steps += 1;
+            if x[0] >= s.y0[0] && x[0] <= s.y0[0] + s.h * (1.0 + 1e-9) {
+                return x;
+            }
+        }
+    }
+    stats.henon_fallbacks += 1;
+    dense_at(theta)
+}
+
+/// Integrate `dX/dg = f(X) / (dg/dt)` from `g(x)` to 0.
+fn henon<const N: usize, S: HybridSystem<N>>(
+    sys: &S,
+    mode: &S::Mode,
+    k: usize,
+    x: [f64; N],
+    rtol: f64,
+    atol: &[f64; N],
+    fixed: bool,
+) -> Option<[f64; N]> {
+    let mut f = |y: &[f64; N], d: &mut [f64; N]| {
+        let mut dx = [0.0; N];
+        sys.rhs(mode, y, &mut dx);
+        let rate = sys.event_rate(mode, k, y, &dx);
+        for i in 0..N {
+            d[i] = if rate < 0.0 { dx[i] / rate } else { f64::NAN };
+        }
+    };
+    let mut z = x;
+    let mut g = sys.event(mode, k, &z);
+    let mut fz = [0.0; N];
+    f(&z, &mut fz);
+    let mut hs = -g;
+    for _ in 0..64 {
+        let remaining = -g;
+        if hs.abs() >= remaining.abs() {
+            hs = remaining;
+        }
+        let st = dopri5::step(&mut f, &z, &fz, hs, rtol, atol);
+        if fixed || st.err <= 1.0 {
+            z = st.y1;
+            if hs == remaining {
+                return z[0].is_finite().then_some(z);
+            }
+            g += hs;
+            fz = st.f1;
+            hs *= dopri5::step_factor(st.err);
+        } else {
+            hs *= if st.err.is_nan() {
+                0.2
+            } else {
+                dopri5::step_factor(st.err).min(1.0)
+            };
+        }
+    }
+    None
+}
+
+impl<const N: usize> Step<N> {
+    /// A zero-length "step" holding one state, for emitting the initial sample.
+    fn constant(x: [f64; N]) -> Self {
+        let mut f = |_: &[f64; N], d: &mut [f64; N]| *d = [0.0; N];
+        dopri5::step(&mut f, &x, &[0.0; N], 0.0, 1.0, &[1.0; N])
+    }
+}

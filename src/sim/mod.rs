@@ -1,0 +1,184 @@
+//! The built-in non-smooth simulator: exact stick-slip switching (Hénon's method) on an
+//! adaptive Dormand-Prince integrator, for both rig kinds.
+
+pub mod belt;
+pub mod dopri5;
+pub mod driven;
+pub mod hybrid;
+
+pub use hybrid::{Settings, Stats};
+
+use crate::error::SimError;
+use crate::model::{BeltModel, DrivenModel, Initial};
+use hybrid::{Grid, Observer};
+
+/// A switching instant and the phases on either side (codes as in `mode`).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Switch {
+    pub t: f64,
+    pub from: i8,
+    pub to: i8,
+}
+
+/// A belt-rig run sampled on a uniform grid. `mode` is sgn(v_rel) (0 in stick); `f` is
+/// the friction force of the belt on the block; `energy`, `work_friction` and
+/// `work_dissipated` give the energy balance `E - E(0) = W_f - W_d` at every sample.
+#[derive(Clone, Debug, Default)]
+pub struct BeltTrajectory {
+    pub t: Vec<f64>,
+    pub x: Vec<f64>,
+    pub phi: Vec<f64>,
+    pub v: Vec<f64>,
+    pub w: Vec<f64>,
+    pub f: Vec<f64>,
+    pub mode: Vec<i8>,
+    pub energy: Vec<f64>,
+    pub work_friction: Vec<f64>,
+    pub work_dissipated: Vec<f64>,
+    pub switches: Vec<Switch>,
+    pub stats: Stats,
+}
+
+/// What to run: belt velocity, time span, output rate and initial state.
+#[derive(Clone, Debug)]
+pub struct BeltRun {
+    pub v_b: f64,
+    pub t0: f64,
+    pub duration: f64,
+    /// Output samples per second; `None` records switchings only.
+    pub rate: Option<f64>,
+    pub initial: Initial,
+}
+
+struct BeltRecorder<'a, P: FnMut(f64)> {
+    sys: &'a belt::BeltSystem,
+    out: BeltTrajectory,
+    progress: P,
+}
+
+impl<P: FnMut(f64)> Observer<{ belt::DIM }, belt::Mode> for BeltRecorder<'_, P> {
+    fn sample(&mut self, x: &[f64; belt::DIM], mode: &belt::Mode) {
+        let o = &mut self.out;
+        o.t.push(x[belt::T]);
+        o.x.push(x[belt::X]);
+        o.phi.push(x[belt::Y] / self.sys.model.rig.r);
+        o.v.push(x[belt::V]);
+        o.w.push(x[belt::W]);
+        o.f.push(self.sys.friction(mode, x));
+        o.mode.push(mode.phase.code());
+        o.energy.push(self.sys.energy(x));
+        o.work_friction.push(x[belt::WF]);
+        o.work_dissipated.push(x[belt::WD]);
+    }
+    fn switched(&mut self, x: &[f64; belt::DIM], from: &belt::Mode, to: &belt::Mode) {
+        self.out.switches.push(Switch {
+            t: x[belt::T],
+            from: from.phase.code(),
+            to: to.phase.code(),
+        });
+    }
+    fn progress(&mut self, t: f64) {
+        (self.progress)(t)
+    }
+}
+
+/// Simulate the belt rig; `progress` is called now and then with the current time.
+pub fn simulate_belt(
+    model: &BeltModel,
+    run: &BeltRun,
+    settings: &Settings,
+    progress: impl FnMut(f64),
+) -> Result<BeltTrajectory, SimError> {
+    let sys = belt::BeltSystem::new(model.clone(), run.v_b);
+    let i = &run.initial;
+    let mut x0 = [0.0; belt::DIM];
+    x0[belt::T] = run.t0;
+    x0[belt::X] = i.x;
+    x0[belt::V] = i.v;
+    x0[belt::Y] = i.phi * model.rig.r;
+    x0[belt::W] = i.w;
+    let grid = run.rate.map(|r| Grid {
+        t0: run.t0,
+        dt: 1.0 / r,
+    });
+    let mut rec = BeltRecorder {
+        sys: &sys,
+        out: BeltTrajectory::default(),
+        progress,
+    };
+    let stats = hybrid::run(&sys, x0, run.t0 + run.duration, grid, settings, &mut rec)?;
+    rec.out.stats = stats;
+    Ok(rec.out)
+}
+
+/// A driven-mass run: position, velocity, drive force, friction force, phase.
+#[derive(Clone, Debug, Default)]
+pub struct DrivenTrajectory {
+    pub t: Vec<f64>,
+    pub q: Vec<f64>,
+    pub qd: Vec<f64>,
+    pub u: Vec<f64>,
+    pub f: Vec<f64>,
+    pub mode: Vec<i8>,
+    pub switches: Vec<Switch>,
+    pub stats: Stats,
+}
+
+struct DrivenRecorder<'a, P: FnMut(f64)> {
+    sys: &'a driven::DrivenSystem,
+    out: DrivenTrajectory,
+    progress: P,
+}
+
+impl<P: FnMut(f64)> Observer<{ driven::DIM }, belt::Phase> for DrivenRecorder<'_, P> {
+    fn sample(&mut self, x: &[f64; driven::DIM], phase: &belt::Phase) {
+        let o = &mut self.out;
+        o.t.push(x[driven::T]);
+        o.q.push(x[driven::Q]);
+        o.qd.push(x[driven::QD]);
+        o.u.push(self.sys.drive.eval(x[driven::T]).0);
+        o.f.push(self.sys.friction(*phase, x));
+        o.mode.push(phase.code());
+    }
+    fn switched(&mut self, x: &[f64; driven::DIM], from: &belt::Phase, to: &belt::Phase) {
+        self.out.switches.push(Switch {
+            t: x[driven::T],
+            from: from.code(),
+            to: to.code(),
+        });
+    }
+    fn progress(&mut self, t: f64) {
+        (self.progress)(t)
+    }
+}
+
+/// Simulate the driven-mass rig from rest at `q0` under `drive`.
+pub fn simulate_driven(
+    model: &DrivenModel,
+    drive: driven::Drive,
+    t0: f64,
+    duration: f64,
+    rate: Option<f64>,
+    q0: f64,
+    settings: &Settings,
+    progress: impl FnMut(f64),
+) -> Result<DrivenTrajectory, SimError> {
+    let mut settings = settings.clone();
+    if let driven::Drive::Samples { dt, .. } = &drive {
+        // A sampled drive has a kink at every sample: never step over one.
+        settings.h_max = settings.h_max.min(*dt);
+    }
+    let sys = driven::DrivenSystem::new(model.clone(), drive);
+    let mut x0 = [0.0; driven::DIM];
+    x0[driven::T] = t0;
+    x0[driven::Q] = q0;
+    let grid = rate.map(|r| Grid { t0, dt: 1.0 / r });
+    let mut rec = DrivenRecorder {
+        sys: &sys,
+        out: DrivenTrajectory::default(),
+        progress,
+    };
+    let stats = hybrid::run(&sys, x0, t0 + duration, grid, &settings, &mut rec)?;
+    rec.out.stats = stats;
+    Ok(rec.out)
+}
