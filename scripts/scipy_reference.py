@@ -487,8 +487,10 @@ def fmt_stats(st):
 
 def cmd_fixtures(args):
     rtol, atol = 1e-13, 1e-15
-    # The coarser runs scale atol with rtol (same atol/rtol ratio).
-    checks = [(1e-11, 1e-13), (1e-12, 1e-14)]
+    # Other runs scale atol with rtol (same atol/rtol ratio). 1e-11 is the
+    # requested coarse check; 1e-12 and 3e-14 (near the 100*eps floor below
+    # which scipy raises rtol itself) bracket the fixture's own accuracy.
+    checks = [(1e-11, 1e-13), (1e-12, 1e-14), (3e-14, 3e-16)]
     n_fix, n_cmp = 60, 50
     OUT.mkdir(parents=True, exist_ok=True)
     for name in NAMES:
@@ -500,6 +502,7 @@ def cmd_fixtures(args):
         print(f"== {name}: {len(sw)} switchings up to t = {sw[-1][0]:.6g}")
         print("   stats:", fmt_stats(ref["stats"]))
         consistency = []
+        trusted = len(sw)
         for r2, a2 in checks:
             other = simulate(rig, t_cap, r2, a2, max_switchings=n_fix)["switchings"]
             d, k, modes_ok = max_dt(sw, other, n_cmp)
@@ -510,6 +513,13 @@ def cmd_fixtures(args):
                 msg += " -- WARNING: exceeds 1e-7"
             print("   " + msg)
             consistency.append(msg)
+            if r2 <= 1e-12:
+                trusted = min(trusted, n8)
+        if trusted < len(sw):
+            note = (f"only the first {trusted} switching times are reproducible to 1e-8: later ones "
+                    "depend on 1e-13-level integration error (near-grazing stick exits)")
+            print("   NOTE: " + note)
+            consistency.append(note)
         path = OUT / f"switching_{name}.csv"
         with open(path, "w") as fh:
             fh.write(f"# Independent SciPy reference: first {len(sw)} mode switchings of "

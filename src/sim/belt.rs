@@ -56,6 +56,10 @@ pub struct Mode {
     pub phase: Phase,
     /// When the current stick phase began (for `dwell_time`).
     pub since: f64,
+    /// In slip: the friction magnitude is clamped at 0 (the contact has lifted off).
+    pub lifted: bool,
+    /// In slip on the linear T+: beyond vmax_p, where the branch is held at Tmin_p.
+    pub past_vmax: bool,
 }
 
 /// The stick-phase quantities at one state: required force, limits, and their rates.
@@ -146,18 +150,80 @@ impl BeltSystem {
     pub fn friction(&self, mode: &Mode, x: &[f64; DIM]) -> f64 {
         match mode.phase {
             Phase::Stick => self.stick_limits(mode, x).f_req,
-            p => {
-                let sign = p.sign();
-                let (vb, _, _) = self.belt(x[T]);
-                let r = &self.model.rig;
-                let dn = r.k3 * x[Y] + r.c2 * x[W];
-                let t = match &self.model.effects.frictional_memory {
-                    Some(_) => x[TM],
-                    None => self.model.branch(sign, sign * (x[V] - vb)) * self.fade(x[S]),
-                };
-                -sign * (t + self.model.friction.mu0 * dn).max(0.0)
+            p if mode.lifted => {
+                let _ = p;
+                0.0
             }
+            p => -p.sign() * self.contact(mode, x),
         }
+    }
+
+    /// Whether the slip uses the linear branch T+, which has a kink at vmax_p.
+    fn linear_branch(&self, phase: Phase) -> bool {
+        phase == Phase::SlipPos && self.model.effects.stribeck.is_none()
+    }
+
+    /// The branch magnitude on the piece the mode is on (smooth across its kinks'
+    /// surfaces) and its slope in u.
+    fn branch_piece(&self, mode: &Mode, u: f64) -> (f64, f64) {
+        let sign = mode.phase.sign();
+        if self.linear_branch(mode.phase) {
+            let tp = &self.model.friction.t_plus;
+            let slope = (tp.ts_p - tp.tmin_p) / tp.vmax_p;
+            return if mode.past_vmax {
+                (tp.tmin_p, 0.0)
+            } else {
+                (tp.ts_p - slope * u, -slope)
+            };
+        }
+        let t = self.model.branch(sign, u);
+        let slope = if sign > 0.0 {
+            let s = self
+                .model
+                .effects
+                .stribeck
+                .as_ref()
+                .expect("T+ is linear or Stribeck");
+            let q = (u.abs() / s.vs).powf(s.delta);
+            -(s.ts - s.tc) * (-q).exp() * s.delta * q / u.abs().max(f64::MIN_POSITIVE) * u.signum()
+        } else {
+            let tm = &self.model.friction.t_minus;
+            -tm.a1 / tm.t1 * (-u / tm.t1).exp() - tm.a2 / tm.t2 * (-u / tm.t2).exp()
+        };
+        (t, slope)
+    }
+
+    /// `T + mu0 dN` in slip, unclamped: the friction magnitude while in contact.
+    fn contact(&self, mode: &Mode, x: &[f64; DIM]) -> f64 {
+        let (vb, _, _) = self.belt(x[T]);
+        let r = &self.model.rig;
+        let dn = r.k3 * x[Y] + r.c2 * x[W];
+        let t = match &self.model.effects.frictional_memory {
+            Some(_) => x[TM],
+            None => self.branch_piece(mode, mode.phase.sign() * (x[V] - vb)).0 * self.fade(x[S]),
+        };
+        t + self.model.friction.mu0 * dn
+    }
+
+    /// Rate of `contact` along the flow.
+    fn contact_rate(&self, mode: &Mode, x: &[f64; DIM], dx: &[f64; DIM]) -> f64 {
+        let (vb, vbd, _) = self.belt(x[T]);
+        let r = &self.model.rig;
+        let sign = mode.phase.sign();
+        let dn_rate = r.k3 * x[W] + r.c2 * dx[W];
+        let t_rate = match &self.model.effects.frictional_memory {
+            Some(_) => dx[TM],
+            None => {
+                let u = sign * (x[V] - vb);
+                let (t, slope) = self.branch_piece(mode, u);
+                let fade_rate = match &self.model.effects.fade {
+                    Some(f) => -f.d * (-x[S] / f.s0).exp() / f.s0 * dx[S],
+                    None => 0.0,
+                };
+                slope * sign * (dx[V] - vbd) * self.fade(x[S]) + t * fade_rate
+            }
+        };
+        t_rate + self.model.friction.mu0 * dn_rate
     }
 
     /// F_req, the stick interval [lo, hi] (clamped at lift-off), and their rates.
@@ -207,6 +273,8 @@ impl BeltSystem {
             &Mode {
                 phase: Phase::Stick,
                 since,
+                lifted: false,
+                past_vmax: false,
             },
             x,
         );
@@ -238,13 +306,27 @@ impl BeltSystem {
     fn enter(&self, phase: Phase, x: &mut [f64; DIM], since: f64) -> Mode {
         if phase == Phase::Stick {
             x[V] = self.belt(x[T]).0;
-            return Mode { phase, since: x[T] };
+            return Mode {
+                phase,
+                since: x[T],
+                lifted: false,
+                past_vmax: false,
+            };
         }
         if self.model.effects.frictional_memory.is_some() {
             // T~ starts at the static value it broke away from.
             x[TM] = self.static_value(phase.sign(), x, since);
         }
-        Mode { phase, since }
+        let mut mode = Mode {
+            phase,
+            since,
+            lifted: false,
+            past_vmax: false,
+        };
+        let u = phase.sign() * (x[V] - self.belt(x[T]).0);
+        mode.past_vmax = self.linear_branch(phase) && u > self.model.friction.t_plus.vmax_p;
+        mode.lifted = self.contact(&mode, x) <= 0.0;
+        mode
     }
 }
 
@@ -271,8 +353,7 @@ impl HybridSystem<DIM> for BeltSystem {
         dx[S] = if mode.phase == Phase::Stick { 0.0 } else { u };
         dx[TM] = match (&self.model.effects.frictional_memory, mode.phase) {
             (Some(m), Phase::SlipPos | Phase::SlipNeg) => {
-                let sign = mode.phase.sign();
-                (self.model.branch(sign, u) * self.fade(x[S]) - x[TM]) / m.tau
+                (self.branch_piece(mode, u).0 * self.fade(x[S]) - x[TM]) / m.tau
             }
             _ => 0.0,
         };
@@ -280,11 +361,18 @@ impl HybridSystem<DIM> for BeltSystem {
         dx[WD] = r.c1 * (v - x[W]) * (v - x[W]) + r.c2 * x[W] * x[W] - pivot * x[W];
     }
 
+    /// Stick: 0 the upper limit, 1 the lower. Slip: 0 `v_rel = 0`, then the
+    /// breakpoints 1 lift-off / re-contact and 2 (linear T+ only) `u = vmax_p`.
     fn n_events(&self, mode: &Mode) -> usize {
         match mode.phase {
             Phase::Stick => 2,
-            _ => 1,
+            p if self.linear_branch(p) => 3,
+            _ => 2,
         }
+    }
+
+    fn is_breakpoint(&self, mode: &Mode, k: usize) -> bool {
+        mode.phase != Phase::Stick && k >= 1
     }
 
     fn event(&self, mode: &Mode, k: usize, x: &[f64; DIM]) -> f64 {
@@ -297,7 +385,14 @@ impl HybridSystem<DIM> for BeltSystem {
                     l.f_req - l.lo
                 }
             }
-            p => p.sign() * (x[V] - self.belt(x[T]).0),
+            p => {
+                let u = p.sign() * (x[V] - self.belt(x[T]).0);
+                match k {
+                    0 => u,
+                    1 => flip(mode.lifted, self.contact(mode, x)),
+                    _ => flip(mode.past_vmax, self.model.friction.t_plus.vmax_p - u),
+                }
+            }
         }
     }
 
@@ -311,18 +406,40 @@ impl HybridSystem<DIM> for BeltSystem {
                     l.f_req_rate - l.lo_rate
                 }
             }
-            p => p.sign() * (dx[V] - self.belt(x[T]).1),
+            p => {
+                let u_rate = p.sign() * (dx[V] - self.belt(x[T]).1);
+                match k {
+                    0 => u_rate,
+                    1 => flip(mode.lifted, self.contact_rate(mode, x, dx)),
+                    _ => flip(mode.past_vmax, -u_rate),
+                }
+            }
         }
     }
 
-    fn event_tol(&self, mode: &Mode, _k: usize) -> f64 {
-        match mode.phase {
-            Phase::Stick => 1e-12 * self.f_scale,
+    fn event_tol(&self, mode: &Mode, k: usize) -> f64 {
+        match (mode.phase, k) {
+            (Phase::Stick, _) | (_, 1) => 1e-12 * self.f_scale,
             _ => 1e-12 * self.scales()[V],
         }
     }
 
     fn switch(&self, mode: &Mode, k: usize, x: &mut [f64; DIM], chatter: u32) -> Mode {
+        match (mode.phase, k) {
+            (Phase::Stick, _) | (_, 0) => {}
+            (_, 1) => {
+                return Mode {
+                    lifted: !mode.lifted,
+                    ..*mode
+                }
+            }
+            _ => {
+                return Mode {
+                    past_vmax: !mode.past_vmax,
+                    ..*mode
+                }
+            }
+        }
         let phase = match mode.phase {
             Phase::Stick if k == 0 => Phase::SlipNeg,
             Phase::Stick => Phase::SlipPos,
@@ -374,5 +491,14 @@ impl HybridSystem<DIM> for BeltSystem {
             x[W],
             self.belt(x[T]).0
         )
+    }
+}
+
+/// A breakpoint function oriented to be positive on the current piece.
+fn flip(on_far_side: bool, g: f64) -> f64 {
+    if on_far_side {
+        -g
+    } else {
+        g
     }
 }

@@ -92,14 +92,17 @@ impl DrivenSystem {
         )
     }
 
-    fn classify(&self, x: &[f64; DIM]) -> Phase {
+    /// As `BeltSystem::classify_at_rest`: value first, then rate on a limit, and after
+    /// repeated switchings at one instant a closed interval where stick wins.
+    fn classify(&self, x: &[f64; DIM], chatter: u32) -> Phase {
         let (u, du) = self.drive.eval(x[T]);
         let net = u - self.model.friction.offset;
         let (sp, sn) = self.static_levels();
-        let eps = 1e-13 * self.f_scale;
-        if net > sp + eps || (net >= sp - eps && du > 0.0) {
+        let settle = chatter >= 3;
+        let eps = if settle { 1e-9 } else { 1e-13 } * self.f_scale;
+        if net > sp + eps || (!settle && net >= sp - eps && du > 0.0) {
             Phase::SlipPos
-        } else if net < -sn - eps || (net <= -sn + eps && du < 0.0) {
+        } else if net < -sn - eps || (!settle && net <= -sn + eps && du < 0.0) {
             Phase::SlipNeg
         } else {
             Phase::Stick
@@ -169,13 +172,13 @@ impl HybridSystem<DIM> for DrivenSystem {
         }
     }
 
-    fn switch(&self, phase: &Phase, k: usize, x: &mut [f64; DIM], _chatter: u32) -> Phase {
+    fn switch(&self, phase: &Phase, k: usize, x: &mut [f64; DIM], chatter: u32) -> Phase {
         match phase {
             Phase::Stick if k == 0 => Phase::SlipPos,
             Phase::Stick => Phase::SlipNeg,
             _ => {
                 x[QD] = 0.0;
-                self.classify(x)
+                self.classify(x, chatter)
             }
         }
     }
@@ -186,7 +189,7 @@ impl HybridSystem<DIM> for DrivenSystem {
         } else if x[QD] < 0.0 {
             Phase::SlipNeg
         } else {
-            self.classify(x)
+            self.classify(x, 0)
         }
     }
 

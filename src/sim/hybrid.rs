@@ -45,6 +45,11 @@ pub trait HybridSystem<const N: usize> {
     /// the surface (for example `v = v_b` on entering stick). `chatter` counts the
     /// switchings that came just before at the same instant.
     fn switch(&self, mode: &Self::Mode, k: usize, x: &mut [f64; N], chatter: u32) -> Self::Mode;
+    /// Whether event `k` is only a kink of the right-hand side (a breakpoint: the step
+    /// lands on it so that no step straddles it), not a change of phase.
+    fn is_breakpoint(&self, _mode: &Self::Mode, _k: usize) -> bool {
+        false
+    }
     fn initial_mode(&self, x: &mut [f64; N]) -> Self::Mode;
     /// Characteristic magnitude of each component; absolute tolerances are `rtol * scale`.
     fn scales(&self) -> [f64; N];
@@ -117,6 +122,8 @@ pub struct Stats {
     pub steps: u64,
     pub rejected: u64,
     pub switchings: u64,
+    /// Kinks of the right-hand side landed on (lift-off, the end of a linear branch).
+    pub breakpoints: u64,
     pub henon_steps: u64,
     /// Switchings located by the dense output because Hénon's step could not be taken
     /// (the switching function was not monotone over the step, or its rate vanished).
@@ -208,9 +215,11 @@ pub fn run<const N: usize, S: HybridSystem<N>, O: Observer<N, S::Mode>>(
     let mut emitter = Emitter { grid, next: 0 };
     let mut f0 = [0.0; N];
     sys.rhs(&mode, &x, &mut f0);
-    let mut h = settings
-        .h_fixed
-        .unwrap_or((0.01 * rtol.powf(0.2) * t_scale).min(settings.h_max));
+    // A new mode starts with a short step, so that a phase shorter than the steps of
+    // the mode before (a slip of a fraction of a millisecond) is resolved, not stepped
+    // over.
+    let h_start = (0.01 * rtol.powf(0.2) * t_scale).min(settings.h_max);
+    let mut h = settings.h_fixed.unwrap_or(h_start);
     let mut chatter = 0u32;
     let mut last_switch = f64::NEG_INFINITY;
 
@@ -291,14 +300,21 @@ pub fn run<const N: usize, S: HybridSystem<N>, O: Observer<N, S::Mode>>(
                         ),
                     ));
                 }
+                let breakpoint = sys.is_breakpoint(&mode, k);
                 let new_mode = sys.switch(&mode, k, &mut xe, chatter);
-                obs.switched(&xe, &mode, &new_mode);
-                stats.switchings += 1;
+                if breakpoint {
+                    stats.breakpoints += 1;
+                } else {
+                    obs.switched(&xe, &mode, &new_mode);
+                    stats.switchings += 1;
+                    if settings.h_fixed.is_none() {
+                        h = h.min(h_start);
+                    }
+                }
                 last_switch = xe[0];
                 mode = new_mode;
                 x = xe;
                 sys.rhs(&mode, &x, &mut f0);
-                // Keep the step size: the new mode's time scale is the same physics.
             }
             None => {
                 emitter.emit(&s, s.y0[0] + h, &mode, obs);
@@ -352,37 +368,75 @@ fn first_crossing<const N: usize, S: HybridSystem<N>>(
             y[0] = s.y0[0] + theta * s.h;
             sys.event(mode, k, &y)
         };
-        let mut ta = 0.0;
-        let mut ga = g_at(0.0);
-        if ga < -tol {
+        let g: Vec<f64> = (0..=SAMPLES)
+            .map(|j| g_at(j as f64 / SAMPLES as f64))
+            .collect();
+        if g[0] < -tol {
             // Clearly on the wrong side at the start: the switching is here.
             return Some((k, 0.0));
         }
+        let theta_of = |j: usize| j as f64 / SAMPLES as f64;
+        let mut found = None;
         for j in 1..=SAMPLES {
-            let tb = j as f64 / SAMPLES as f64;
-            if let Some((_, bt)) = best {
-                if ta >= bt {
+            let (ta, ga, gb) = (theta_of(j - 1), g[j - 1], g[j]);
+            if (ga > 0.0 && gb <= 0.0) || (j == 1 && ga.abs() <= tol && gb < -tol) {
+                found = Some(if ga <= 0.0 {
+                    0.0
+                } else {
+                    illinois(&g_at, ta, ga, theta_of(j), gb)
+                });
+                break;
+            }
+            // A dip between samples: g can go below zero and back between two
+            // positive samples (the stick interval moves with the normal force). Around
+            // a sampled minimum, find the true one and look there.
+            if j < SAMPLES && ga > gb && g[j + 1] > gb {
+                let (tm, gm) = minimise(&g_at, ta, theta_of(j + 1));
+                if gm < -tol {
+                    found = Some(if ga > 0.0 {
+                        illinois(&g_at, ta, ga, tm, gm)
+                    } else {
+                        ta
+                    });
                     break;
                 }
             }
-            let gb = g_at(tb);
-            let crosses = (ga > 0.0 && gb <= 0.0) || (ta == 0.0 && ga.abs() <= tol && gb < -tol);
-            if crosses {
-                let theta = if ga <= 0.0 {
-                    0.0
-                } else {
-                    illinois(&g_at, ta, ga, tb, gb)
-                };
-                if best.map_or(true, |(_, bt)| theta < bt) {
-                    best = Some((k, theta));
-                }
-                break;
+        }
+        if let Some(theta) = found {
+            if best.map_or(true, |(_, bt)| theta < bt) {
+                best = Some((k, theta));
             }
-            ta = tb;
-            ga = gb;
         }
     }
     best
+}
+
+/// Golden-section search for the minimum of `g` on [a, b]: (argmin, min).
+fn minimise(g: &impl Fn(f64) -> f64, mut a: f64, mut b: f64) -> (f64, f64) {
+    let r = 0.5 * (5f64.sqrt() - 1.0);
+    let mut c = b - r * (b - a);
+    let mut d = a + r * (b - a);
+    let (mut gc, mut gd) = (g(c), g(d));
+    for _ in 0..60 {
+        if gc < gd {
+            b = d;
+            d = c;
+            gd = gc;
+            c = b - r * (b - a);
+            gc = g(c);
+        } else {
+            a = c;
+            c = d;
+            gc = gd;
+            d = a + r * (b - a);
+            gd = g(d);
+        }
+    }
+    if gc < gd {
+        (c, gc)
+    } else {
+        (d, gd)
+    }
 }
 
 /// Illinois variant of regula falsi on a bracket with `ga > 0 >= gb`; returns the left
