@@ -137,12 +137,18 @@ pub fn to_toml(mf: &ModelFile) -> String {
 
 fn de_error(text: &str, file: &str, e: &toml::de::Error) -> InputError {
     let line = e.span().map(|s| line_number(text, s.start));
-    let message = e.message().trim().to_string();
+    let mut message = e.message().trim().replace('\n', "; ");
     let field = message
         .split('`')
         .nth(1)
         .filter(|_| message.starts_with("unknown field"))
         .map(str::to_string);
+    // A syntax error's own words rarely say which setting it is in: quote the line.
+    if let Some(l) = line.and_then(|l| text.lines().nth(l - 1)) {
+        if !message.starts_with("unknown field") && !l.trim().is_empty() {
+            message = format!("{message} (the line reads `{}`)", l.trim());
+        }
+    }
     InputError {
         file: file.to_string(),
         line,

@@ -1,0 +1,192 @@
+//! The command line as a user runs it: outputs, exit codes, and refusals.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_frictionid"))
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("frictionid-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn rows(csv: &Path) -> Vec<Vec<String>> {
+    std::fs::read_to_string(csv)
+        .unwrap()
+        .lines()
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect()
+}
+
+#[test]
+fn simulate_preset_writes_csv_and_figure() {
+    let d = scratch("preset");
+    let out = d.join("run.csv");
+    let o = bin()
+        .args([
+            "simulate",
+            "--preset",
+            "paper",
+            "--duration",
+            "200",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r = rows(&out);
+    assert_eq!(r[0], ["t", "x", "phi", "v", "w", "F", "mode"]);
+    assert_eq!(
+        r.len(),
+        1 + 2001,
+        "200 s at the preset's 10 Hz, both ends included"
+    );
+    assert_eq!(r[2001][0].parse::<f64>().unwrap(), 200.0);
+    let png = std::fs::read(d.join("run.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("switchings"), "{stdout}");
+}
+
+#[test]
+fn simulate_model_file_flags_override_the_file() {
+    let d = scratch("flags");
+    let out = d.join("si.csv");
+    let model = root().join("fixtures/models/si_neg.toml");
+    let o = bin()
+        .arg("simulate")
+        .arg(&model)
+        .args(["--duration", "2", "--rate", "500", "--no-plot", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r = rows(&out);
+    assert_eq!(r.len(), 1 + 1001);
+    let modes: Vec<i32> = r[1..].iter().map(|row| row[6].parse().unwrap()).collect();
+    assert!(
+        modes.iter().all(|m| [0, 1].contains(m)),
+        "belt at -0.13 m/s slips forwards only"
+    );
+    assert!(modes.contains(&0) && modes.contains(&1));
+    assert!(!d.join("si.png").exists());
+}
+
+#[test]
+fn driven_mass_runs_from_its_sine_or_a_drive_file() {
+    let d = scratch("driven");
+    let model = root().join("fixtures/models/driven_sine.toml");
+    let out = d.join("dm.csv");
+    let o = bin()
+        .arg("simulate")
+        .arg(&model)
+        .args(["--no-plot", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r = rows(&out);
+    assert_eq!(r[0], ["t", "q", "qd", "u", "F", "mode"]);
+    let modes: Vec<i32> = r[1..].iter().map(|row| row[5].parse().unwrap()).collect();
+    assert!(modes.contains(&0) && modes.contains(&1) && modes.contains(&-1));
+    // The same drive from a file gives the same motion (to the interpolation's error).
+    let drive = d.join("u.csv");
+    let mut text = String::from("t,u\n");
+    for k in 0..=10_000 {
+        let t = k as f64 * 1e-3;
+        text.push_str(&format!(
+            "{t},{}\n",
+            60.0 * (std::f64::consts::PI * t).sin()
+        ));
+    }
+    std::fs::write(&drive, text).unwrap();
+    let out2 = d.join("dm2.csv");
+    let o = bin()
+        .arg("simulate")
+        .arg(&model)
+        .arg("--drive")
+        .arg(&drive)
+        .args(["--no-plot", "--out"])
+        .arg(&out2)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (a, b) = (rows(&out), rows(&out2));
+    let q = |r: &Vec<Vec<String>>, i: usize| r[i][1].parse::<f64>().unwrap();
+    let qmax = (1..a.len()).map(|i| q(&a, i).abs()).fold(0.0, f64::max);
+    let worst = (1..a.len())
+        .map(|i| (q(&a, i) - q(&b, i)).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        qmax > 1e-3 && worst < 1e-3 * qmax,
+        "worst {worst}, max {qmax}"
+    );
+}
+
+#[test]
+fn a_broken_model_file_fails_with_its_line_and_writes_nothing() {
+    let d = scratch("broken");
+    let out = d.join("run.csv");
+    let o = bin()
+        .arg("simulate")
+        .arg(root().join("tests/bad_models/negative_mass.toml"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("negative_mass.toml: line 4: `rig.m`: must be positive"),
+        "{err}"
+    );
+    assert!(
+        std::fs::read_dir(&d).unwrap().next().is_none(),
+        "a file was left behind"
+    );
+}
+
+#[test]
+fn an_output_never_overwrites_the_input() {
+    let d = scratch("overwrite");
+    let model = d.join("m.toml");
+    std::fs::copy(root().join("fixtures/models/si_pos.toml"), &model).unwrap();
+    let before = std::fs::read(&model).unwrap();
+    let o = bin()
+        .arg("simulate")
+        .arg(&model)
+        .arg("--out")
+        .arg(&model)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("refusing to overwrite the input"));
+    assert_eq!(std::fs::read(&model).unwrap(), before);
+}
+
+#[test]
+fn usage_errors_exit_2() {
+    for args in [
+        vec!["simulate"],
+        vec!["simulate", "--preset", "nope"],
+        vec!["simulate", "--preset", "paper", "--rate", "-5"],
+        vec!["simulate", "--preset", "paper", "--rtol", "0.5"],
+    ] {
+        let o = bin().args(&args).output().unwrap();
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+}
