@@ -40,15 +40,10 @@ pub struct SimulateSummary {
 /// Load the model a `simulate` run asks for.
 pub fn load_model(opts: &SimulateOptions) -> Result<ModelFile> {
     match (&opts.model, &opts.preset) {
-        (Some(_), Some(_)) => Err(Error::Usage(
-            "give a model file or --preset, not both".into(),
-        )),
+        (Some(_), Some(_)) => Err(Error::Usage("give a model file or --preset, not both".into())),
         (Some(p), None) => model::read_model(p),
         (None, Some(name)) => model::preset(name).ok_or_else(|| {
-            Error::Usage(format!(
-                "unknown preset `{name}` (known: {})",
-                model::PRESETS.join(", ")
-            ))
+            Error::Usage(format!("unknown preset `{name}` (known: {})", model::PRESETS.join(", ")))
         }),
         (None, None) => Err(Error::Usage("give a model file, or --preset paper".into())),
     }
@@ -61,9 +56,7 @@ pub fn simulate(opts: &SimulateOptions, progress: impl FnMut(f64, f64)) -> Resul
     let duration = opts.duration.or(spec.duration).unwrap_or(20.0);
     let rate = opts.rate.or(spec.rate).unwrap_or(1000.0);
     if !(duration > 0.0 && duration.is_finite()) {
-        return Err(Error::Usage(format!(
-            "--duration must be positive, got {duration}"
-        )));
+        return Err(Error::Usage(format!("--duration must be positive, got {duration}")));
     }
     if !(rate > 0.0 && rate.is_finite()) {
         return Err(Error::Usage(format!("--rate must be positive, got {rate}")));
@@ -99,9 +92,7 @@ pub fn simulate(opts: &SimulateOptions, progress: impl FnMut(f64, f64)) -> Resul
     match &mf.model {
         Model::Belt(m) => {
             let v_b = opts.v_b.or(spec.v_b).ok_or_else(|| {
-                Error::Usage(
-                    "the belt velocity is not set: give --v-b or `v_b` in [simulation]".into(),
-                )
+                Error::Usage("the belt velocity is not set: give --v-b or `v_b` in [simulation]".into())
             })?;
             let run = sim::BeltRun {
                 v_b,
@@ -127,9 +118,7 @@ pub fn simulate(opts: &SimulateOptions, progress: impl FnMut(f64, f64)) -> Resul
             if let Some(p) = &plot_path {
                 let title = format!(
                     "{} at v_b = {v_b} m/s",
-                    opts.model
-                        .as_ref()
-                        .map_or_else(|| "preset".to_string(), |m| m.display().to_string())
+                    opts.model.as_ref().map_or_else(|| "preset".to_string(), |m| m.display().to_string())
                 );
                 report::belt_run_figure(p, &tr, v_b, &title)?;
                 written.push(p.clone());
@@ -154,10 +143,13 @@ pub fn simulate(opts: &SimulateOptions, progress: impl FnMut(f64, f64)) -> Resul
                 }
             };
             let q0 = spec.initial.as_ref().map_or(0.0, |i| i.x);
-            let tr =
-                sim::simulate_driven(m, drive, 0.0, duration, Some(rate), q0, &settings, |t| {
-                    progress(t, duration)
-                })?;
+            let tr = sim::simulate_driven(
+                m,
+                drive,
+                &sim::DrivenRun { t0: 0.0, duration, rate: Some(rate), q0 },
+                &settings,
+                |t| progress(t, duration),
+            )?;
             if let Some(out) = &opts.out {
                 let cols: [(&str, &dyn Fn(usize) -> String); 6] = [
                     ("t", &|i| io::num(tr.t[i])),
@@ -261,13 +253,11 @@ pub fn read_drive(path: &Path) -> Result<Drive> {
                 file: table.file.clone(),
                 line: Some(table.lines[i]),
                 field: Some("t".into()),
-                message: format!("the drive must be uniformly sampled: step {step} s where the mean step is {dt} s"),
+                message: format!(
+                    "the drive must be uniformly sampled: step {step} s where the mean step is {dt} s"
+                ),
             }));
         }
     }
-    Ok(Drive::Samples {
-        t0: t[0],
-        dt,
-        u: u.to_vec(),
-    })
+    Ok(Drive::Samples { t0: t[0], dt, u: u.to_vec() })
 }

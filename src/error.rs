@@ -36,11 +36,7 @@ pub struct SimError {
 
 impl fmt::Display for SimError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "simulation stopped at t = {:.9} s: {} (state: {})",
-            self.t, self.message, self.state
-        )
+        write!(f, "simulation stopped at t = {:.9} s: {} (state: {})", self.t, self.message, self.state)
     }
 }
 
@@ -51,10 +47,7 @@ pub enum Error {
     #[error("{0}")]
     Sim(SimError),
     #[error("{}: {source}", path.display())]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    Io { path: PathBuf, source: std::io::Error },
     #[error("{0}")]
     Usage(String),
 }

@@ -8,10 +8,7 @@ use std::path::{Path, PathBuf};
 
 /// Write `bytes` to `path` atomically (temporary file, then rename).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let io = |source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    };
+    let io = |source| Error::Io { path: path.to_path_buf(), source };
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(io)?;
     }
@@ -29,10 +26,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 }
 
 fn temp_name(path: &Path) -> PathBuf {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     path.with_file_name(format!(".{name}.{}.tmp", std::process::id()))
 }
 
@@ -96,10 +90,7 @@ impl Table {
                 file: self.file.clone(),
                 line: Some(self.header_line),
                 field: Some(name.to_string()),
-                message: format!(
-                    "no such column (the header has: {})",
-                    self.header.join(", ")
-                ),
+                message: format!("no such column (the header has: {})", self.header.join(", ")),
             }),
         }
     }
@@ -111,19 +102,13 @@ use crate::error::InputError;
 /// header line), a decimal comma where the delimiter is not a comma, `#` comment lines,
 /// a UTF-8 BOM and CRLF line ends. Every field must be a finite number.
 pub fn read_table(path: &Path) -> Result<Table> {
-    let bytes = std::fs::read(path).map_err(|source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let bytes = std::fs::read(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
     let file = path.display().to_string();
     let text = String::from_utf8(bytes).map_err(|e| InputError {
         file: file.clone(),
         line: None,
         field: None,
-        message: format!(
-            "not UTF-8 text (invalid byte at offset {})",
-            e.utf8_error().valid_up_to()
-        ),
+        message: format!("not UTF-8 text (invalid byte at offset {})", e.utf8_error().valid_up_to()),
     })?;
     Ok(parse_table(&text, &file)?)
 }
@@ -142,13 +127,7 @@ pub fn parse_table(text: &str, file: &str) -> std::result::Result<Table, InputEr
         .enumerate()
         .find(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'))
         .map(|(i, l)| (i + 1, l))
-        .ok_or_else(|| {
-            err(
-                None,
-                None,
-                "no header line: the file is empty or only comments".into(),
-            )
-        })?;
+        .ok_or_else(|| err(None, None, "no header line: the file is empty or only comments".into()))?;
     let delimiter = if header_text.contains('\t') {
         b'\t'
     } else if header_text.contains(';') {
@@ -172,18 +151,10 @@ pub fn parse_table(text: &str, file: &str) -> std::result::Result<Table, InputEr
         .collect();
     for (i, h) in header.iter().enumerate() {
         if h.is_empty() {
-            return Err(err(
-                Some(header_line),
-                None,
-                format!("column {} has an empty name", i + 1),
-            ));
+            return Err(err(Some(header_line), None, format!("column {} has an empty name", i + 1)));
         }
         if header[..i].contains(h) {
-            return Err(err(
-                Some(header_line),
-                Some(h.clone()),
-                "the column name appears twice".into(),
-            ));
+            return Err(err(Some(header_line), Some(h.clone()), "the column name appears twice".into()));
         }
     }
     let mut columns = vec![Vec::new(); header.len()];
@@ -205,17 +176,9 @@ pub fn parse_table(text: &str, file: &str) -> std::result::Result<Table, InputEr
             ));
         }
         for (j, field) in rec.iter().enumerate() {
-            let s = if decimal_comma {
-                field.replace(',', ".")
-            } else {
-                field.to_string()
-            };
+            let s = if decimal_comma { field.replace(',', ".") } else { field.to_string() };
             let v: f64 = s.parse().map_err(|_| {
-                err(
-                    Some(line),
-                    Some(header[j].clone()),
-                    format!("`{field}` is not a number"),
-                )
+                err(Some(line), Some(header[j].clone()), format!("`{field}` is not a number"))
             })?;
             if !v.is_finite() {
                 return Err(err(
@@ -229,17 +192,7 @@ pub fn parse_table(text: &str, file: &str) -> std::result::Result<Table, InputEr
         lines.push(line);
     }
     if lines.is_empty() {
-        return Err(err(
-            Some(header_line),
-            None,
-            "no data rows after the header".into(),
-        ));
+        return Err(err(Some(header_line), None, "no data rows after the header".into()));
     }
-    Ok(Table {
-        file: file.to_string(),
-        header,
-        columns,
-        lines,
-        header_line,
-    })
+    Ok(Table { file: file.to_string(), header, columns, lines, header_line })
 }

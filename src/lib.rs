@@ -5,6 +5,9 @@
 //! friction models of MODEL.md, [`sim`] runs them, [`report`] draws them, and
 //! [`commands`] wires these into what the command line offers.
 
+// `!(x > 0.0)` is how a range check also refuses NaN; keep it.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod commands;
 pub mod error;
 pub mod io;

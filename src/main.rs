@@ -56,30 +56,9 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Simulate {
-            model,
-            preset,
-            duration,
-            rate,
-            v_b,
-            drive,
-            out,
-            plot,
-            no_plot,
-            rtol,
-        } => {
-            let opts = SimulateOptions {
-                model,
-                preset,
-                duration,
-                rate,
-                v_b,
-                drive,
-                out,
-                plot,
-                no_plot,
-                rtol,
-            };
+        Command::Simulate { model, preset, duration, rate, v_b, drive, out, plot, no_plot, rtol } => {
+            let opts =
+                SimulateOptions { model, preset, duration, rate, v_b, drive, out, plot, no_plot, rtol };
             let bar = progress_bar();
             let r = commands::simulate(&opts, |t, total| {
                 if let Some(b) = &bar {

@@ -85,9 +85,8 @@ pub fn decimate_pixels(
     by: (f64, f64),
     size: (u32, u32),
 ) -> Vec<(f64, f64)> {
-    let px = |v: f64, (a, b): (f64, f64), s: u32| {
-        (((v - a) / (b - a).max(f64::MIN_POSITIVE)) * s as f64) as i64
-    };
+    let px =
+        |v: f64, (a, b): (f64, f64), s: u32| (((v - a) / (b - a).max(f64::MIN_POSITIVE)) * s as f64) as i64;
     let mut out = Vec::new();
     let mut last = (i64::MIN, i64::MIN);
     for i in 0..x.len().min(y.len()) {
@@ -109,43 +108,24 @@ fn bounds(vals: impl Iterator<Item = f64>) -> (f64, f64) {
     if !lo.is_finite() {
         return (0.0, 1.0);
     }
-    let pad = if hi > lo {
-        0.04 * (hi - lo)
-    } else {
-        lo.abs().max(1e-12) * 0.1
-    };
+    let pad = if hi > lo { 0.04 * (hi - lo) } else { lo.abs().max(1e-12) * 0.1 };
     (lo - pad, hi + pad)
 }
 
 /// Draw panels on a grid of `rows` x `cols` into a PNG at `path`, written atomically.
-pub fn draw_panels(
-    path: &Path,
-    rows: usize,
-    cols: usize,
-    title: &str,
-    panels: &[Panel],
-) -> Result<()> {
+pub fn draw_panels(path: &Path, rows: usize, cols: usize, title: &str, panels: &[Panel]) -> Result<()> {
     register_font();
     let size = (560 * cols as u32, 380 * rows as u32 + 40);
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let tmp = path.with_file_name(format!(".{name}.{}.tmp.png", std::process::id()));
     if let Some(d) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(d).map_err(|source| Error::Io {
-            path: d.to_path_buf(),
-            source,
-        })?;
+        std::fs::create_dir_all(d).map_err(|source| Error::Io { path: d.to_path_buf(), source })?;
     }
     let drawn = draw_to(&tmp, size, rows, cols, title, panels);
     let done = drawn.and_then(|_| std::fs::rename(&tmp, path).map_err(|e| e.to_string()));
     if let Err(e) = done {
         let _ = std::fs::remove_file(&tmp);
-        return Err(Error::Io {
-            path: path.to_path_buf(),
-            source: std::io::Error::other(e),
-        });
+        return Err(Error::Io { path: path.to_path_buf(), source: std::io::Error::other(e) });
     }
     Ok(())
 }
@@ -160,9 +140,7 @@ fn draw_to(
 ) -> std::result::Result<(), String> {
     let root = BitMapBackend::new(tmp, size).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let root = root
-        .titled(title, ("sans-serif", 22))
-        .map_err(|e| e.to_string())?;
+    let root = root.titled(title, ("sans-serif", 22)).map_err(|e| e.to_string())?;
     let areas = root.split_evenly((rows, cols));
     for (area, p) in areas.iter().zip(panels) {
         let bx = bounds(p.series.iter().flat_map(|s| s.x.iter().copied()));
@@ -220,92 +198,50 @@ pub fn belt_run_figure(path: &Path, tr: &BeltTrajectory, v_b: f64, title: &str) 
             "block displacement",
             "t [s]",
             "x [m]",
-            Series {
-                x: &tr.t,
-                y: &tr.x,
-                color: SIMULATED,
-                label: "x",
-            },
+            Series { x: &tr.t, y: &tr.x, color: SIMULATED, label: "x" },
             true,
         ),
         panel(
             "block phase plane",
             "x [m]",
             "v [m/s]",
-            Series {
-                x: &tr.x,
-                y: &tr.v,
-                color: SIMULATED,
-                label: "v",
-            },
+            Series { x: &tr.x, y: &tr.v, color: SIMULATED, label: "v" },
             false,
         ),
         panel(
             "block velocity",
             "t [s]",
             "v [m/s]",
-            Series {
-                x: &tr.t,
-                y: &tr.v,
-                color: SIMULATED,
-                label: "v",
-            },
+            Series { x: &tr.t, y: &tr.v, color: SIMULATED, label: "v" },
             true,
         ),
         panel(
             "angle-body phase plane",
             "phi [rad]",
             "w [m/s]",
-            Series {
-                x: &tr.phi,
-                y: &tr.w,
-                color: SIMULATED,
-                label: "w",
-            },
+            Series { x: &tr.phi, y: &tr.w, color: SIMULATED, label: "w" },
             false,
         ),
         panel(
             "angle-body rotation",
             "t [s]",
             "phi [rad]",
-            Series {
-                x: &tr.t,
-                y: &tr.phi,
-                color: SIMULATED,
-                label: "phi",
-            },
+            Series { x: &tr.t, y: &tr.phi, color: SIMULATED, label: "phi" },
             true,
         ),
         panel(
             "friction characteristic",
             "v_rel [m/s]",
             "T = -F [N]",
-            Series {
-                x: &v_rel,
-                y: &t_char,
-                color: SIMULATED,
-                label: "T",
-            },
+            Series { x: &v_rel, y: &t_char, color: SIMULATED, label: "T" },
             false,
         ),
     ];
     draw_panels(path, 3, 2, title, &panels)
 }
 
-fn panel<'a>(
-    title: &str,
-    x_label: &'a str,
-    y_label: &'a str,
-    s: Series<'a>,
-    monotone_x: bool,
-) -> Panel<'a> {
-    Panel {
-        title: title.into(),
-        x_label,
-        y_label,
-        series: vec![s],
-        monotone_x,
-    }
+fn panel<'a>(title: &str, x_label: &'a str, y_label: &'a str, s: Series<'a>, monotone_x: bool) -> Panel<'a> {
+    Panel { title: title.into(), x_label, y_label, series: vec![s], monotone_x }
 }
 
 fn neg(v: &[f64]) -> Vec<f64> {

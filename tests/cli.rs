@@ -31,25 +31,14 @@ fn simulate_preset_writes_csv_and_figure() {
     let d = scratch("preset");
     let out = d.join("run.csv");
     let o = bin()
-        .args([
-            "simulate",
-            "--preset",
-            "paper",
-            "--duration",
-            "200",
-            "--out",
-        ])
+        .args(["simulate", "--preset", "paper", "--duration", "200", "--out"])
         .arg(&out)
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let r = rows(&out);
     assert_eq!(r[0], ["t", "x", "phi", "v", "w", "F", "mode"]);
-    assert_eq!(
-        r.len(),
-        1 + 2001,
-        "200 s at the preset's 10 Hz, both ends included"
-    );
+    assert_eq!(r.len(), 1 + 2001, "200 s at the preset's 10 Hz, both ends included");
     assert_eq!(r[2001][0].parse::<f64>().unwrap(), 200.0);
     let png = std::fs::read(d.join("run.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
@@ -73,10 +62,7 @@ fn simulate_model_file_flags_override_the_file() {
     let r = rows(&out);
     assert_eq!(r.len(), 1 + 1001);
     let modes: Vec<i32> = r[1..].iter().map(|row| row[6].parse().unwrap()).collect();
-    assert!(
-        modes.iter().all(|m| [0, 1].contains(m)),
-        "belt at -0.13 m/s slips forwards only"
-    );
+    assert!(modes.iter().all(|m| [0, 1].contains(m)), "belt at -0.13 m/s slips forwards only");
     assert!(modes.contains(&0) && modes.contains(&1));
     assert!(!d.join("si.png").exists());
 }
@@ -86,13 +72,7 @@ fn driven_mass_runs_from_its_sine_or_a_drive_file() {
     let d = scratch("driven");
     let model = root().join("fixtures/models/driven_sine.toml");
     let out = d.join("dm.csv");
-    let o = bin()
-        .arg("simulate")
-        .arg(&model)
-        .args(["--no-plot", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
+    let o = bin().arg("simulate").arg(&model).args(["--no-plot", "--out"]).arg(&out).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let r = rows(&out);
     assert_eq!(r[0], ["t", "q", "qd", "u", "F", "mode"]);
@@ -103,10 +83,7 @@ fn driven_mass_runs_from_its_sine_or_a_drive_file() {
     let mut text = String::from("t,u\n");
     for k in 0..=10_000 {
         let t = k as f64 * 1e-3;
-        text.push_str(&format!(
-            "{t},{}\n",
-            60.0 * (std::f64::consts::PI * t).sin()
-        ));
+        text.push_str(&format!("{t},{}\n", 60.0 * (std::f64::consts::PI * t).sin()));
     }
     std::fs::write(&drive, text).unwrap();
     let out2 = d.join("dm2.csv");
@@ -123,13 +100,8 @@ fn driven_mass_runs_from_its_sine_or_a_drive_file() {
     let (a, b) = (rows(&out), rows(&out2));
     let q = |r: &Vec<Vec<String>>, i: usize| r[i][1].parse::<f64>().unwrap();
     let qmax = (1..a.len()).map(|i| q(&a, i).abs()).fold(0.0, f64::max);
-    let worst = (1..a.len())
-        .map(|i| (q(&a, i) - q(&b, i)).abs())
-        .fold(0.0, f64::max);
-    assert!(
-        qmax > 1e-3 && worst < 1e-3 * qmax,
-        "worst {worst}, max {qmax}"
-    );
+    let worst = (1..a.len()).map(|i| (q(&a, i) - q(&b, i)).abs()).fold(0.0, f64::max);
+    assert!(qmax > 1e-3 && worst < 1e-3 * qmax, "worst {worst}, max {qmax}");
 }
 
 #[test]
@@ -145,14 +117,8 @@ fn a_broken_model_file_fails_with_its_line_and_writes_nothing() {
         .unwrap();
     assert_eq!(o.status.code(), Some(1));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        err.contains("negative_mass.toml: line 4: `rig.m`: must be positive"),
-        "{err}"
-    );
-    assert!(
-        std::fs::read_dir(&d).unwrap().next().is_none(),
-        "a file was left behind"
-    );
+    assert!(err.contains("negative_mass.toml: line 4: `rig.m`: must be positive"), "{err}");
+    assert!(std::fs::read_dir(&d).unwrap().next().is_none(), "a file was left behind");
 }
 
 #[test]
@@ -161,13 +127,7 @@ fn an_output_never_overwrites_the_input() {
     let model = d.join("m.toml");
     std::fs::copy(root().join("fixtures/models/si_pos.toml"), &model).unwrap();
     let before = std::fs::read(&model).unwrap();
-    let o = bin()
-        .arg("simulate")
-        .arg(&model)
-        .arg("--out")
-        .arg(&model)
-        .output()
-        .unwrap();
+    let o = bin().arg("simulate").arg(&model).arg("--out").arg(&model).output().unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("refusing to overwrite the input"));
     assert_eq!(std::fs::read(&model).unwrap(), before);
@@ -182,11 +142,6 @@ fn usage_errors_exit_2() {
         vec!["simulate", "--preset", "paper", "--rtol", "0.5"],
     ] {
         let o = bin().args(&args).output().unwrap();
-        assert_eq!(
-            o.status.code(),
-            Some(2),
-            "{args:?}: {}",
-            String::from_utf8_lossy(&o.stderr)
-        );
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
     }
 }

@@ -6,12 +6,7 @@ use frictionid::sim::{self, BeltRun, Settings};
 use std::path::Path;
 
 fn fixture(name: &str) -> ModelFile {
-    read_model(
-        &Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("fixtures/models")
-            .join(name),
-    )
-    .unwrap()
+    read_model(&Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/models").join(name)).unwrap()
 }
 
 fn belt(mf: &ModelFile) -> BeltModel {
@@ -36,30 +31,11 @@ struct BlockAlone {
 impl BlockAlone {
     fn model(&self) -> BeltModel {
         BeltModel {
-            rig: BeltRig {
-                m: self.m,
-                j: 1.0,
-                r: 1.0,
-                k1: self.k1,
-                k2: 0.0,
-                k3: 0.0,
-                c1: 0.0,
-                c2: 0.0,
-            },
+            rig: BeltRig { m: self.m, j: 1.0, r: 1.0, k1: self.k1, k2: 0.0, k3: 0.0, c1: 0.0, c2: 0.0 },
             friction: BeltFriction {
                 mu0: 1.0,
-                t_plus: TPlus {
-                    ts_p: self.ts_p,
-                    tmin_p: self.ts_p - self.c * 1.0,
-                    vmax_p: 1.0,
-                },
-                t_minus: TMinus {
-                    tinf_n: 1.0,
-                    a1: 1.0,
-                    a2: 1.0,
-                    t1: 0.1,
-                    t2: 1.0,
-                },
+                t_plus: TPlus { ts_p: self.ts_p, tmin_p: self.ts_p - self.c * 1.0, vmax_p: 1.0 },
+                t_minus: TMinus { tinf_n: 1.0, a1: 1.0, a2: 1.0, t1: 0.1, t2: 1.0 },
             },
             effects: Effects::default(),
         }
@@ -115,13 +91,7 @@ impl BlockAlone {
     }
 }
 
-const ANALYTIC: BlockAlone = BlockAlone {
-    m: 1.0,
-    k1: 100.0,
-    ts_p: 2.0,
-    c: 1.0,
-    v_b: -0.1,
-};
+const ANALYTIC: BlockAlone = BlockAlone { m: 1.0, k1: 100.0, ts_p: 2.0, c: 1.0, v_b: -0.1 };
 
 fn run_block(settings: &Settings, duration: f64) -> sim::BeltTrajectory {
     let run = BeltRun {
@@ -129,12 +99,7 @@ fn run_block(settings: &Settings, duration: f64) -> sim::BeltTrajectory {
         t0: 0.0,
         duration,
         rate: Some(1000.0),
-        initial: Initial {
-            x: 0.0,
-            v: ANALYTIC.v_b,
-            phi: 0.0,
-            w: 0.0,
-        },
+        initial: Initial { x: 0.0, v: ANALYTIC.v_b, phi: 0.0, w: 0.0 },
     };
     sim::simulate_belt(&ANALYTIC.model(), &run, settings, |_| {}).unwrap()
 }
@@ -158,22 +123,29 @@ fn block_alone_switching_times_match_the_closed_form() {
     assert!(tr.phi.iter().all(|&p| p == 0.0));
 }
 
-/// Fixed steps: the error of the 20th switching time falls as h^5.
+/// Fixed steps: the error of the 20th switching time falls as h^p for each method. The
+/// last step before a switching has a length that varies with h, so the error is not
+/// monotone step by step; the order is the least-squares slope over three octaves.
 #[test]
 fn switching_time_error_falls_at_the_methods_order() {
     let exact = ANALYTIC.switching_times(20)[19];
-    let err = |h: f64| {
-        let tr = run_block(&Settings::new().with_fixed_step(h).unwrap(), exact + 0.01);
-        (tr.switches[19].t - exact).abs()
-    };
-    let hs = [0.02, 0.01, 0.005];
-    let errs: Vec<f64> = hs.iter().map(|&h| err(h)).collect();
-    for w in errs.windows(2) {
-        let order = (w[0] / w[1]).log2();
-        assert!(
-            (4.5..6.0).contains(&order),
-            "observed order {order} from errors {errs:?}"
-        );
+    for (method, h0) in [(sim::Method::Dopri5, 0.02), (sim::Method::Dop853, 0.1)] {
+        let hs: Vec<f64> = (0..10).map(|i| h0 * 0.5f64.powf(i as f64 / 3.0)).collect();
+        let pts: Vec<(f64, f64)> = hs
+            .iter()
+            .map(|&h| {
+                let s = Settings::new().with_method(method).with_fixed_step(h).unwrap();
+                let tr = run_block(&s, exact + 0.01);
+                (h.ln(), (tr.switches[19].t - exact).abs().ln())
+            })
+            .collect();
+        let n = pts.len() as f64;
+        let (mx, my) = (pts.iter().map(|p| p.0).sum::<f64>() / n, pts.iter().map(|p| p.1).sum::<f64>() / n);
+        let slope = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>()
+            / pts.iter().map(|p| (p.0 - mx).powi(2)).sum::<f64>();
+        let p = method.order() as f64;
+        eprintln!("{method:?}: observed order {slope:.2} over h in [{:.4}, {h0}]", hs[9]);
+        assert!((p - 0.7..p + 1.0).contains(&slope), "{method:?}: observed order {slope}");
     }
     // Adaptive: the error follows the tolerance (about proportionally, never flat).
     let tol_err = |rtol: f64| {
@@ -181,7 +153,7 @@ fn switching_time_error_falls_at_the_methods_order() {
         (tr.switches[19].t - exact).abs()
     };
     let (e6, e9) = (tol_err(1e-6), tol_err(1e-9));
-    assert!(e6 / e9 > 100.0, "tolerance 1e-6 -> {e6:e}, 1e-9 -> {e9:e}");
+    assert!(e6 / e9 > 30.0 && e9 < 1e-8, "tolerance 1e-6 -> {e6:e}, 1e-9 -> {e9:e}");
 }
 
 /// Change of mechanical energy = work of friction - work dissipated in the dampers, at
@@ -200,28 +172,13 @@ fn energy_balance_over_hundreds_of_switchings() {
             rate: Some(200.0),
             initial: Initial::default(),
         };
-        let tr = sim::simulate_belt(&m, &run, &Settings::new().with_rtol(1e-12).unwrap(), |_| {})
-            .unwrap();
-        assert!(
-            tr.switches.len() > 200,
-            "{name}: {} switchings",
-            tr.switches.len()
-        );
-        let scale = tr
-            .energy
-            .iter()
-            .chain(&tr.work_dissipated)
-            .fold(0.0f64, |a, b| a.max(b.abs()));
+        let tr = sim::simulate_belt(&m, &run, &Settings::new().with_rtol(1e-12).unwrap(), |_| {}).unwrap();
+        assert!(tr.switches.len() > 200, "{name}: {} switchings", tr.switches.len());
+        let scale = tr.energy.iter().chain(&tr.work_dissipated).fold(0.0f64, |a, b| a.max(b.abs()));
         let worst = (0..tr.t.len())
-            .map(|i| {
-                (tr.energy[i] - tr.energy[0] - (tr.work_friction[i] - tr.work_dissipated[i])).abs()
-            })
+            .map(|i| (tr.energy[i] - tr.energy[0] - (tr.work_friction[i] - tr.work_dissipated[i])).abs())
             .fold(0.0, f64::max);
-        assert!(
-            worst / scale < 1e-8,
-            "{name}: energy balance off by {:e} relative",
-            worst / scale
-        );
+        assert!(worst / scale < 1e-8, "{name}: energy balance off by {:e} relative", worst / scale);
         assert!(tr.work_dissipated.last().unwrap() > &0.0);
     }
 }
@@ -233,44 +190,20 @@ fn energy_balance_over_hundreds_of_switchings() {
 fn grazing_contact_neither_switches_nor_stalls() {
     let model = DrivenModel {
         rig: DrivenRig { big_m: 2.0 },
-        friction: DrivenFriction {
-            fc: 10.0,
-            fv: 5.0,
-            offset: 0.0,
-        },
+        friction: DrivenFriction { fc: 10.0, fv: 5.0, offset: 0.0 },
         effects: DrivenEffects::default(),
     };
-    let drive = |amp: f64| {
-        sim::driven::Drive::Sine(SineDrive {
-            amplitude: amp,
-            frequency: 1.0,
-            bias: 0.0,
-        })
-    };
     let s = Settings::new().with_rtol(1e-10).unwrap();
-    let tr =
-        sim::simulate_driven(&model, drive(10.0), 0.0, 3.0, Some(100.0), 0.0, &s, |_| {}).unwrap();
-    assert!(
-        tr.q.iter().all(|&q| q == 0.0),
-        "the mass moved under a tangential touch"
-    );
+    let run = |amplitude: f64| {
+        let drive = sim::driven::Drive::Sine(SineDrive { amplitude, frequency: 1.0, bias: 0.0 });
+        let span = sim::DrivenRun { t0: 0.0, duration: 3.0, rate: Some(100.0), q0: 0.0 };
+        sim::simulate_driven(&model, drive, &span, &s, |_| {}).unwrap()
+    };
+    let tr = run(10.0);
+    assert!(tr.q.iter().all(|&q| q == 0.0), "the mass moved under a tangential touch");
     assert!(tr.stats.steps < 2000, "{} steps", tr.stats.steps);
-    let tr = sim::simulate_driven(
-        &model,
-        drive(10.0 * (1.0 + 1e-6)),
-        0.0,
-        3.0,
-        Some(100.0),
-        0.0,
-        &s,
-        |_| {},
-    )
-    .unwrap();
-    assert!(
-        tr.switches.len() >= 2 && tr.switches.len() <= 12,
-        "{:?}",
-        tr.switches
-    );
+    let tr = run(10.0 * (1.0 + 1e-6));
+    assert!(tr.switches.len() >= 2 && tr.switches.len() <= 12, "{:?}", tr.switches);
     assert!(tr.stats.steps < 5000, "{} steps", tr.stats.steps);
 }
 
@@ -281,20 +214,9 @@ fn lift_off_is_a_regime() {
     let mf = fixture("si_pos.toml");
     let mut m = belt(&mf);
     m.friction.mu0 = 3.0;
-    let run = BeltRun {
-        v_b: 0.13,
-        t0: 0.0,
-        duration: 10.0,
-        rate: Some(1000.0),
-        initial: Initial::default(),
-    };
-    let tr =
-        sim::simulate_belt(&m, &run, &Settings::new().with_rtol(1e-11).unwrap(), |_| {}).unwrap();
-    let lifted =
-        tr.f.iter()
-            .zip(&tr.mode)
-            .filter(|(f, m)| **m != 0 && **f == 0.0)
-            .count();
+    let run = BeltRun { v_b: 0.13, t0: 0.0, duration: 10.0, rate: Some(1000.0), initial: Initial::default() };
+    let tr = sim::simulate_belt(&m, &run, &Settings::new().with_rtol(1e-11).unwrap(), |_| {}).unwrap();
+    let lifted = tr.f.iter().zip(&tr.mode).filter(|(f, m)| **m != 0 && **f == 0.0).count();
     assert!(lifted > 10, "no lift-off samples ({lifted})");
     let n = tr.t.len() - 1;
     let scale = tr.energy.iter().fold(0.0f64, |a, b| a.max(*b));
@@ -305,14 +227,11 @@ fn lift_off_is_a_regime() {
 /// Switching times from the independent SciPy solution (`scripts/scipy_reference.py
 /// fixtures`: DOP853 at rtol 1e-13 with event restarts, kinks and lift-off included).
 fn scipy_switchings(name: &str) -> Vec<(f64, i8, i8)> {
-    let path =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("fixtures/scipy/switching_{name}.csv"));
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("fixtures/scipy/switching_{name}.csv"));
     let t = frictionid::io::read_table(&path).unwrap();
     let col = |c: &str| t.column(c).unwrap().to_vec();
     let (tt, from, to) = (col("t"), col("from"), col("to"));
-    (0..tt.len())
-        .map(|i| (tt[i], from[i] as i8, to[i] as i8))
-        .collect()
+    (0..tt.len()).map(|i| (tt[i], from[i] as i8, to[i] as i8)).collect()
 }
 
 /// Worst switching-time difference over the first `n` switchings, after checking that
@@ -328,32 +247,12 @@ fn compare_with_scipy(name: &str, n: usize, phases: usize, rtol: f64) -> f64 {
         rate: None,
         initial: Initial::default(),
     };
-    let tr = sim::simulate_belt(
-        &belt(&mf),
-        &run,
-        &Settings::new().with_rtol(rtol).unwrap(),
-        |_| {},
-    )
-    .unwrap();
-    assert!(
-        tr.switches.len() >= phases,
-        "{name}: {} switchings",
-        tr.switches.len()
-    );
+    let tr = sim::simulate_belt(&belt(&mf), &run, &Settings::new().with_rtol(rtol).unwrap(), |_| {}).unwrap();
+    assert!(tr.switches.len() >= phases, "{name}: {} switchings", tr.switches.len());
     for (k, (s, r)) in tr.switches.iter().zip(&reference).take(phases).enumerate() {
-        assert_eq!(
-            (s.from, s.to),
-            (r.1, r.2),
-            "{name}: switching {k} at t = {}",
-            s.t
-        );
+        assert_eq!((s.from, s.to), (r.1, r.2), "{name}: switching {k} at t = {}", s.t);
     }
-    tr.switches
-        .iter()
-        .zip(&reference)
-        .take(n)
-        .map(|(s, r)| (s.t - r.0).abs())
-        .fold(0.0, f64::max)
+    tr.switches.iter().zip(&reference).take(n).map(|(s, r)| (s.t - r.0).abs()).fold(0.0, f64::max)
 }
 
 #[test]

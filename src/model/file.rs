@@ -39,10 +39,8 @@ fn is_default<T: Default + PartialEq>(t: &T) -> bool {
 
 /// Read and check a model file.
 pub fn read_model(path: &Path) -> Result<ModelFile, crate::Error> {
-    let text = std::fs::read_to_string(path).map_err(|source| crate::Error::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|source| crate::Error::Io { path: path.to_path_buf(), source })?;
     Ok(parse_model(&text, &path.display().to_string())?)
 }
 
@@ -57,13 +55,7 @@ pub fn parse_model(text: &str, file: &str) -> Result<ModelFile, InputError> {
     let table: toml::Table = toml::from_str(text).map_err(|e| de_error(text, file, &e))?;
     let kind = match table.get("kind") {
         Some(toml::Value::String(s)) => s.clone(),
-        Some(_) => {
-            return Err(err(
-                line_of(text, &["kind"]),
-                Some("kind"),
-                "must be a string".into(),
-            ))
-        }
+        Some(_) => return Err(err(line_of(text, &["kind"]), Some("kind"), "must be a string".into())),
         None => {
             return Err(err(
                 None,
@@ -76,11 +68,7 @@ pub fn parse_model(text: &str, file: &str) -> Result<ModelFile, InputError> {
         "belt" => {
             let f: BeltFile = toml::from_str(text).map_err(|e| de_error(text, file, &e))?;
             ModelFile {
-                model: Model::Belt(BeltModel {
-                    rig: f.rig,
-                    friction: f.friction,
-                    effects: f.effects,
-                }),
+                model: Model::Belt(BeltModel { rig: f.rig, friction: f.friction, effects: f.effects }),
                 stderr: f.stderr,
                 simulation: f.simulation,
             }
@@ -138,31 +126,19 @@ pub fn to_toml(mf: &ModelFile) -> String {
 fn de_error(text: &str, file: &str, e: &toml::de::Error) -> InputError {
     let line = e.span().map(|s| line_number(text, s.start));
     let mut message = e.message().trim().replace('\n', "; ");
-    let field = message
-        .split('`')
-        .nth(1)
-        .filter(|_| message.starts_with("unknown field"))
-        .map(str::to_string);
+    let field =
+        message.split('`').nth(1).filter(|_| message.starts_with("unknown field")).map(str::to_string);
     // A syntax error's own words rarely say which setting it is in: quote the line.
     if let Some(l) = line.and_then(|l| text.lines().nth(l - 1)) {
         if !message.starts_with("unknown field") && !l.trim().is_empty() {
             message = format!("{message} (the line reads `{}`)", l.trim());
         }
     }
-    InputError {
-        file: file.to_string(),
-        line,
-        field,
-        message,
-    }
+    InputError { file: file.to_string(), line, field, message }
 }
 
 fn line_number(text: &str, offset: usize) -> usize {
-    text[..offset.min(text.len())]
-        .bytes()
-        .filter(|&b| b == b'\n')
-        .count()
-        + 1
+    text[..offset.min(text.len())].bytes().filter(|&b| b == b'\n').count() + 1
 }
 
 /// The line of the value at a dotted key path, for messages about values that parsed.
@@ -200,10 +176,7 @@ fn first_violation(mf: &ModelFile) -> Option<Violation> {
             add(
                 "rig.k1",
                 r.k1,
-                (
-                    |v| v > 0.0,
-                    "must be positive: the block's spring to the base sets the rig's time scale",
-                ),
+                (|v| v > 0.0, "must be positive: the block's spring to the base sets the rig's time scale"),
             );
             add("rig.k2", r.k2, NON_NEGATIVE);
             add("rig.k3", r.k3, NON_NEGATIVE);
@@ -216,10 +189,7 @@ fn first_violation(mf: &ModelFile) -> Option<Violation> {
             add(
                 "friction.t_plus.vmax_p",
                 f.t_plus.vmax_p,
-                (
-                    |v| v > 0.0,
-                    "must be positive: the speed at which T+ reaches Tmin_p",
-                ),
+                (|v| v > 0.0, "must be positive: the speed at which T+ reaches Tmin_p"),
             );
             add("friction.t_minus.Tinf_n", f.t_minus.tinf_n, NON_NEGATIVE);
             add("friction.t_minus.A1", f.t_minus.a1, NON_NEGATIVE);
@@ -304,25 +274,16 @@ fn first_violation(mf: &ModelFile) -> Option<Violation> {
         if !names.iter().any(|n| n == k) {
             return Some(Violation {
                 path: format!("stderr.{k}"),
-                message: format!(
-                    "not a parameter of this model (its parameters: {})",
-                    names.join(", ")
-                ),
+                message: format!("not a parameter of this model (its parameters: {})", names.join(", ")),
             });
         }
         add(&format!("stderr.{k}"), *v, NON_NEGATIVE);
     }
     checks.into_iter().find_map(|(path, v, (ok, what))| {
         if !v.is_finite() {
-            Some(Violation {
-                path,
-                message: format!("must be a finite number, got {v}"),
-            })
+            Some(Violation { path, message: format!("must be a finite number, got {v}") })
         } else if !ok(v) {
-            Some(Violation {
-                path,
-                message: format!("{what}, got {v}"),
-            })
+            Some(Violation { path, message: format!("{what}, got {v}") })
         } else {
             None
         }

@@ -266,10 +266,7 @@ impl DrivenModel {
             None => (self.friction.fc, self.friction.fv),
         };
         match &self.effects.stribeck {
-            Some(s) => (
-                fc + (s.fs - fc) * (-(u.abs() / s.vs).powf(s.delta)).exp(),
-                fv,
-            ),
+            Some(s) => (fc + (s.fs - fc) * (-(u.abs() / s.vs).powf(s.delta)).exp(), fv),
             None => (fc, fv),
         }
     }

@@ -78,15 +78,7 @@ impl PaperParams {
                 t2: fr.t_minus.t2 / v,
             },
         };
-        Ok((
-            p,
-            Scales {
-                omega,
-                k2: r.k2,
-                length,
-                r: r.r,
-            },
-        ))
+        Ok((p, Scales { omega, k2: r.k2, length, r: r.r }))
     }
 
     /// Back to SI with the given units: returns the model and the belt velocity.
@@ -95,10 +87,7 @@ impl PaperParams {
     pub fn to_si(&self, s: &Scales) -> Result<(BeltModel, f64), String> {
         let implied_beta2 = self.mu0 * (self.beta3 - 1.0);
         if (self.beta2 - implied_beta2).abs() > 0.01 * implied_beta2.abs().max(1e-12) {
-            return Err(format!(
-                "beta2 = {} disagrees with mu0 (beta3 - 1) = {implied_beta2}",
-                self.beta2
-            ));
+            return Err(format!("beta2 = {} disagrees with mu0 (beta3 - 1) = {implied_beta2}", self.beta2));
         }
         let mass = s.k2 / (s.omega * s.omega);
         let damp = s.k2 / s.omega;
@@ -151,18 +140,8 @@ pub fn fig10() -> PaperParams {
         eta12: 0.0,
         mu0: 1.1,
         v_b: 0.06,
-        t_plus: TPlus {
-            ts_p: 3.63,
-            tmin_p: 0.86,
-            vmax_p: 0.27,
-        },
-        t_minus: TMinus {
-            tinf_n: 1.42,
-            a1: 2.3929,
-            a2: 2.1271,
-            t1: 0.0342,
-            t2: 0.30529,
-        },
+        t_plus: TPlus { ts_p: 3.63, tmin_p: 0.86, vmax_p: 0.27 },
+        t_minus: TMinus { tinf_n: 1.42, a1: 2.3929, a2: 2.1271, t1: 0.0342, t2: 0.30529 },
     }
 }
 
@@ -170,11 +149,8 @@ pub fn fig10() -> PaperParams {
 /// r = 1), from rest over t in [0, 5000]. The shipped `fixtures/models/paper.toml` is
 /// the one source; `fig10().to_si` must agree with it (tested).
 pub fn preset() -> ModelFile {
-    parse_model(
-        include_str!("../../fixtures/models/paper.toml"),
-        "preset paper",
-    )
-    .expect("the shipped preset parses")
+    parse_model(include_str!("../../fixtures/models/paper.toml"), "preset paper")
+        .expect("the shipped preset parses")
 }
 
 #[cfg(test)]
@@ -202,22 +178,11 @@ mod tests {
         let (back, vb) = p.to_si(&s).unwrap();
         assert!((vb - 0.13).abs() < 1e-15);
         let close = |a: f64, b: f64| (a - b).abs() <= 1e-13 * a.abs().max(b.abs()).max(1e-300);
-        assert!(
-            close(back.rig.m, m.rig.m)
-                && close(back.rig.j, m.rig.j)
-                && close(back.rig.k3, m.rig.k3)
-        );
+        assert!(close(back.rig.m, m.rig.m) && close(back.rig.j, m.rig.j) && close(back.rig.k3, m.rig.k3));
         assert!(close(back.friction.t_minus.t1, m.friction.t_minus.t1));
-        let unit = Scales {
-            omega: 1.0,
-            k2: 1.0,
-            length: 1.0,
-            r: 1.0,
-        };
+        let unit = Scales { omega: 1.0, k2: 1.0, length: 1.0, r: 1.0 };
         let (fig, vb) = fig10().to_si(&unit).unwrap();
-        let Model::Belt(pre) = preset().model else {
-            panic!()
-        };
+        let Model::Belt(pre) = preset().model else { panic!() };
         assert_eq!(preset().simulation.v_b, Some(vb));
         for (a, b) in [
             (fig.rig.m, pre.rig.m),

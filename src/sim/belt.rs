@@ -78,19 +78,20 @@ pub struct BeltSystem {
     pub v_b: f64,
     /// Force scale: the larger static value.
     f_scale: f64,
+    /// The static values T+(0) and T-(0) at preload, computed once.
+    static_pos: f64,
+    static_neg: f64,
 }
 
 impl BeltSystem {
     pub fn new(model: BeltModel, v_b: f64) -> Self {
-        let f_scale = model
-            .branch(1.0, 0.0)
-            .max(model.branch(-1.0, 0.0))
-            .max(1e-300);
-        BeltSystem {
-            model,
-            v_b,
-            f_scale,
-        }
+        let (static_pos, static_neg) = (model.branch(1.0, 0.0), model.branch(-1.0, 0.0));
+        // Without friction at all, forces scale with the spring at the belt's travel
+        // over one time unit, so that tolerances never vanish.
+        let r = &model.rig;
+        let spring = r.k1 * v_b.abs() * (r.m / r.k1).sqrt();
+        let f_scale = static_pos.max(static_neg).max(if spring > 0.0 { spring } else { 1.0 } * 1e-6);
+        BeltSystem { model, v_b, f_scale, static_pos, static_neg }
     }
 
     /// Belt velocity and its first two derivatives at `t`.
@@ -101,11 +102,7 @@ impl BeltSystem {
                 let om = 2.0 * std::f64::consts::PI * r.f;
                 let ph = om * t + r.psi;
                 let (s, c) = ph.sin_cos();
-                (
-                    self.v_b * (1.0 + r.eps * s),
-                    self.v_b * r.eps * om * c,
-                    -self.v_b * r.eps * om * om * s,
-                )
+                (self.v_b * (1.0 + r.eps * s), self.v_b * r.eps * om * c, -self.v_b * r.eps * om * om * s)
             }
         }
     }
@@ -137,7 +134,15 @@ impl BeltSystem {
 
     /// The static magnitude of branch `sign` at preload, with fade and dwell.
     fn static_value(&self, sign: f64, x: &[f64; DIM], since: f64) -> f64 {
-        self.model.branch(sign, 0.0) * self.fade(x[S]) * self.dwell(x[T] - since).0
+        self.static_of(sign) * self.fade(x[S]) * self.dwell(x[T] - since).0
+    }
+
+    fn static_of(&self, sign: f64) -> f64 {
+        if sign > 0.0 {
+            self.static_pos
+        } else {
+            self.static_neg
+        }
     }
 
     /// The spring and damper force on the block, `k1 x + k2 (x - y) + c1 (v - w)`.
@@ -170,20 +175,11 @@ impl BeltSystem {
         if self.linear_branch(mode.phase) {
             let tp = &self.model.friction.t_plus;
             let slope = (tp.ts_p - tp.tmin_p) / tp.vmax_p;
-            return if mode.past_vmax {
-                (tp.tmin_p, 0.0)
-            } else {
-                (tp.ts_p - slope * u, -slope)
-            };
+            return if mode.past_vmax { (tp.tmin_p, 0.0) } else { (tp.ts_p - slope * u, -slope) };
         }
         let t = self.model.branch(sign, u);
         let slope = if sign > 0.0 {
-            let s = self
-                .model
-                .effects
-                .stribeck
-                .as_ref()
-                .expect("T+ is linear or Stribeck");
+            let s = self.model.effects.stribeck.as_ref().expect("T+ is linear or Stribeck");
             let q = (u.abs() / s.vs).powf(s.delta);
             -(s.ts - s.tc) * (-q).exp() * s.delta * q / u.abs().max(f64::MIN_POSITIVE) * u.signum()
         } else {
@@ -242,7 +238,7 @@ impl BeltSystem {
         let fade = self.fade(x[S]);
         let (dw, dw_rate) = self.dwell(x[T] - mode.since);
         let limit = |sign: f64| {
-            let t0 = self.model.branch(sign, 0.0) * fade;
+            let t0 = self.static_of(sign) * fade;
             let raw = t0 * dw + mu0 * dn;
             if raw > 0.0 {
                 (raw, t0 * dw_rate + mu0 * dn_rate)
@@ -252,14 +248,7 @@ impl BeltSystem {
         };
         let (hi, hi_rate) = limit(-1.0);
         let (lo, lo_rate) = limit(1.0);
-        StickLimits {
-            f_req,
-            lo: -lo,
-            hi,
-            f_req_rate,
-            lo_rate: -lo_rate,
-            hi_rate,
-        }
+        StickLimits { f_req, lo: -lo, hi, f_req_rate, lo_rate: -lo_rate, hi_rate }
     }
 
     /// The phase at a state with `v_rel = 0`: stick if F_req lies inside the stick
@@ -269,15 +258,7 @@ impl BeltSystem {
     /// with a wider tolerance and stick wins: the physical outcome of an accumulation of
     /// switchings is sticking.
     pub fn classify_at_rest(&self, x: &[f64; DIM], since: f64, chatter: u32) -> Phase {
-        let l = self.stick_limits(
-            &Mode {
-                phase: Phase::Stick,
-                since,
-                lifted: false,
-                past_vmax: false,
-            },
-            x,
-        );
+        let l = self.stick_limits(&Mode { phase: Phase::Stick, since, lifted: false, past_vmax: false }, x);
         let settle = chatter >= 3;
         let eps = if settle { 1e-9 } else { 1e-13 } * self.f_scale;
         if l.f_req > l.hi + eps {
@@ -306,23 +287,13 @@ impl BeltSystem {
     fn enter(&self, phase: Phase, x: &mut [f64; DIM], since: f64) -> Mode {
         if phase == Phase::Stick {
             x[V] = self.belt(x[T]).0;
-            return Mode {
-                phase,
-                since: x[T],
-                lifted: false,
-                past_vmax: false,
-            };
+            return Mode { phase, since: x[T], lifted: false, past_vmax: false };
         }
         if self.model.effects.frictional_memory.is_some() {
             // T~ starts at the static value it broke away from.
             x[TM] = self.static_value(phase.sign(), x, since);
         }
-        let mut mode = Mode {
-            phase,
-            since,
-            lifted: false,
-            past_vmax: false,
-        };
+        let mut mode = Mode { phase, since, lifted: false, past_vmax: false };
         let u = phase.sign() * (x[V] - self.belt(x[T]).0);
         mode.past_vmax = self.linear_branch(phase) && u > self.model.friction.t_plus.vmax_p;
         mode.lifted = self.contact(&mode, x) <= 0.0;
@@ -341,14 +312,10 @@ impl HybridSystem<DIM> for BeltSystem {
         let pivot = self.pivot(x[W]);
         dx[T] = 1.0;
         dx[X] = v;
-        dx[V] = if mode.phase == Phase::Stick {
-            vbd
-        } else {
-            (f - self.spring_force(x[X], v, x[Y], x[W])) / r.m
-        };
+        dx[V] =
+            if mode.phase == Phase::Stick { vbd } else { (f - self.spring_force(x[X], v, x[Y], x[W])) / r.m };
         dx[Y] = x[W];
-        dx[W] = (r.k2 * (x[X] - x[Y]) + r.c1 * (v - x[W]) - r.k3 * x[Y] - r.c2 * x[W] + pivot)
-            / r.big_m();
+        dx[W] = (r.k2 * (x[X] - x[Y]) + r.c1 * (v - x[W]) - r.k3 * x[Y] - r.c2 * x[W] + pivot) / r.big_m();
         let u = mode.phase.sign() * (v - vb);
         dx[S] = if mode.phase == Phase::Stick { 0.0 } else { u };
         dx[TM] = match (&self.model.effects.frictional_memory, mode.phase) {
@@ -427,18 +394,8 @@ impl HybridSystem<DIM> for BeltSystem {
     fn switch(&self, mode: &Mode, k: usize, x: &mut [f64; DIM], chatter: u32) -> Mode {
         match (mode.phase, k) {
             (Phase::Stick, _) | (_, 0) => {}
-            (_, 1) => {
-                return Mode {
-                    lifted: !mode.lifted,
-                    ..*mode
-                }
-            }
-            _ => {
-                return Mode {
-                    past_vmax: !mode.past_vmax,
-                    ..*mode
-                }
-            }
+            (_, 1) => return Mode { lifted: !mode.lifted, ..*mode },
+            _ => return Mode { past_vmax: !mode.past_vmax, ..*mode },
         }
         let phase = match mode.phase {
             Phase::Stick if k == 0 => Phase::SlipNeg,
@@ -468,17 +425,7 @@ impl HybridSystem<DIM> for BeltSystem {
         let omega = ((r.k1 + r.k2) / r.m).sqrt();
         let len = self.f_scale / r.k1;
         let vel = (len * omega).max(self.v_b.abs());
-        [
-            1.0 / omega,
-            len,
-            vel,
-            len,
-            vel,
-            len,
-            self.f_scale,
-            self.f_scale * len,
-            self.f_scale * len,
-        ]
+        [1.0 / omega, len, vel, len, vel, len, self.f_scale, f64::INFINITY, f64::INFINITY]
     }
 
     fn describe(&self, mode: &Mode, x: &[f64; DIM]) -> String {

@@ -9,6 +9,8 @@
 //! independent variable of the *physical* system (time), which makes every system
 //! autonomous and lets Hénon's method swap the independent variable (see `hybrid`).
 
+use super::rk::{scale, Dense, Step};
+
 const A21: f64 = 1.0 / 5.0;
 const A31: f64 = 3.0 / 40.0;
 const A32: f64 = 9.0 / 40.0;
@@ -41,35 +43,6 @@ const D4: f64 = -10690763975.0 / 1880347072.0;
 const D5: f64 = 701980252875.0 / 199316789632.0;
 const D6: f64 = -1453857185.0 / 822651844.0;
 const D7: f64 = 69997945.0 / 29380423.0;
-
-/// Order of the propagated solution; the step controller and the convergence test use it.
-pub const ORDER: i32 = 5;
-
-/// One attempted step: the new state, its derivative (FSAL), the scaled error norm and
-/// the coefficients of the continuous extension over the step.
-#[derive(Clone, Debug)]
-pub struct Step<const N: usize> {
-    pub h: f64,
-    pub y0: [f64; N],
-    pub y1: [f64; N],
-    pub f1: [f64; N],
-    /// Weighted RMS of the local error estimate; the step is acceptable when <= 1.
-    pub err: f64,
-    rcont: [[f64; N]; 5],
-}
-
-impl<const N: usize> Step<N> {
-    /// State at `theta` in [0, 1] of the step (4th-order accurate).
-    pub fn dense(&self, theta: f64) -> [f64; N] {
-        let t1 = 1.0 - theta;
-        let r = &self.rcont;
-        let mut y = [0.0; N];
-        for i in 0..N {
-            y[i] = r[0][i] + theta * (r[1][i] + t1 * (r[2][i] + theta * (r[3][i] + t1 * r[4][i])));
-        }
-        y
-    }
-}
 
 /// Take one step of size `h` from `y0` with derivative `f0`; `f` is the right-hand side.
 /// `atol[i]` is the absolute tolerance of component i, `rtol` the relative one.
@@ -114,76 +87,21 @@ pub fn step<const N: usize>(
         y1[i] = y0[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
     }
     f(&y1, &mut k7);
+    let sc = scale(y0, &y1, rtol, atol);
     let mut sum = 0.0;
     for i in 0..N {
         let e = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
-        let sc = atol[i] + rtol * y0[i].abs().max(y1[i].abs());
-        sum += (e / sc) * (e / sc);
+        sum += (e / sc[i]) * (e / sc[i]);
     }
     let err = (sum / N as f64).sqrt();
-    let mut rcont = [[0.0; N]; 5];
+    let mut dense = [[0.0; N]; 7];
     for i in 0..N {
         let ydiff = y1[i] - y0[i];
         let bspl = h * k1[i] - ydiff;
-        rcont[0][i] = y0[i];
-        rcont[1][i] = ydiff;
-        rcont[2][i] = bspl;
-        rcont[3][i] = ydiff - h * k7[i] - bspl;
-        rcont[4][i] =
-            h * (D1 * k1[i] + D3 * k3[i] + D4 * k4[i] + D5 * k5[i] + D6 * k6[i] + D7 * k7[i]);
+        dense[0][i] = ydiff;
+        dense[1][i] = bspl;
+        dense[2][i] = ydiff - h * k7[i] - bspl;
+        dense[3][i] = h * (D1 * k1[i] + D3 * k3[i] + D4 * k4[i] + D5 * k5[i] + D6 * k6[i] + D7 * k7[i]);
     }
-    Step {
-        h,
-        y0: *y0,
-        y1,
-        f1: k7,
-        err,
-        rcont,
-    }
-}
-
-/// The factor by which to scale the step after a step with error norm `err`
-/// (Hairer's controller: safety 0.9, bounded to [0.2, 10]).
-pub fn step_factor(err: f64) -> f64 {
-    if err == 0.0 {
-        return 10.0;
-    }
-    (0.9 * err.powf(-1.0 / ORDER as f64)).clamp(0.2, 10.0)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// y'' = -y as [t, y, y']: the solution is cos t; dense output and the propagated
-    /// solution must carry the method's accuracy.
-    #[test]
-    fn harmonic_oscillator_fixed_steps_converge_at_order_five() {
-        let mut f = |y: &[f64; 3], d: &mut [f64; 3]| {
-            d[0] = 1.0;
-            d[1] = y[2];
-            d[2] = -y[1];
-        };
-        let run = |n: usize, f: &mut dyn FnMut(&[f64; 3], &mut [f64; 3])| {
-            let h = 2.0 / n as f64;
-            let mut y = [0.0, 1.0, 0.0];
-            let mut d = [0.0; 3];
-            let mut g = |a: &[f64; 3], b: &mut [f64; 3]| f(a, b);
-            g(&y, &mut d);
-            let mut dense_err: f64 = 0.0;
-            for _ in 0..n {
-                let s = step(&mut g, &y, &d, h, 1e-6, &[1e-6; 3]);
-                let mid = s.dense(0.37);
-                dense_err = dense_err.max((mid[1] - mid[0].cos()).abs());
-                y = s.y1;
-                d = s.f1;
-            }
-            ((y[1] - 2f64.cos()).abs(), dense_err)
-        };
-        let (e1, d1) = run(20, &mut f);
-        let (e2, d2) = run(40, &mut f);
-        let order = (e1 / e2).log2();
-        assert!((4.7..5.5).contains(&order), "observed order {order}");
-        assert!(d1 < 1e-6 && d2 < d1 / 10.0, "dense error {d1} {d2}");
-    }
+    Step { h, y0: *y0, y1, f0: k1, f1: k7, err, dense, kind: Dense::Dopri5 }
 }

@@ -60,16 +60,8 @@ pub struct DrivenSystem {
 
 impl DrivenSystem {
     pub fn new(model: DrivenModel, drive: Drive) -> Self {
-        let f_scale = model
-            .friction_terms(1.0, 0.0)
-            .0
-            .max(model.friction_terms(-1.0, 0.0).0)
-            .max(1e-300);
-        DrivenSystem {
-            model,
-            drive,
-            f_scale,
-        }
+        let f_scale = model.friction_terms(1.0, 0.0).0.max(model.friction_terms(-1.0, 0.0).0).max(1e-300);
+        DrivenSystem { model, drive, f_scale }
     }
 
     /// Friction force on the mass (opposing motion) in `phase`; in stick, the force
@@ -86,10 +78,7 @@ impl DrivenSystem {
     }
 
     fn static_levels(&self) -> (f64, f64) {
-        (
-            self.model.friction_terms(1.0, 0.0).0,
-            self.model.friction_terms(-1.0, 0.0).0,
-        )
+        (self.model.friction_terms(1.0, 0.0).0, self.model.friction_terms(-1.0, 0.0).0)
     }
 
     /// As `BeltSystem::classify_at_rest`: value first, then rate on a limit, and after
@@ -196,11 +185,7 @@ impl HybridSystem<DIM> for DrivenSystem {
     fn scales(&self) -> [f64; DIM] {
         let m = &self.model;
         // Time scale: the viscous time M / Fv, or 1 s without viscous friction.
-        let tau = if m.friction.fv > 0.0 {
-            m.rig.big_m / m.friction.fv
-        } else {
-            1.0
-        };
+        let tau = if m.friction.fv > 0.0 { m.rig.big_m / m.friction.fv } else { 1.0 };
         let vel = self.f_scale / m.friction.fv.max(m.rig.big_m / tau);
         [tau, vel * tau, vel, self.f_scale * vel * tau]
     }

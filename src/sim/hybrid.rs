@@ -25,7 +25,7 @@
 //! 4. Work is bounded: at most `max_steps` steps in all and a step never shorter than
 //!    `h_min`; either limit stops the run with the time and the state.
 
-use super::dopri5::{self, Step};
+use super::rk::{Method, Step};
 use crate::error::SimError;
 
 /// A piecewise-smooth system as a set of modes, each with a smooth right-hand side and
@@ -65,6 +65,7 @@ pub struct Settings {
     pub(crate) h_max: f64,
     pub(crate) max_steps: u64,
     pub(crate) max_chatter: u32,
+    pub(crate) method: Method,
 }
 
 impl Default for Settings {
@@ -75,6 +76,7 @@ impl Default for Settings {
             h_max: f64::INFINITY,
             max_steps: 200_000_000,
             max_chatter: 12,
+            method: Method::Dop853,
         }
     }
 }
@@ -90,6 +92,11 @@ impl Settings {
         }
         self.rtol = rtol;
         Ok(self)
+    }
+    /// The Runge-Kutta pair (default DOP853).
+    pub fn with_method(mut self, method: Method) -> Self {
+        self.method = method;
+        self
     }
     /// Fixed step size (no error control), for convergence studies.
     pub fn with_fixed_step(mut self, h: f64) -> Result<Self, String> {
@@ -178,11 +185,7 @@ impl Emitter {
             {
                 break;
             }
-            let theta = if s.h != 0.0 {
-                ((t - t0) / s.h).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
+            let theta = if s.h != 0.0 { ((t - t0) / s.h).clamp(0.0, 1.0) } else { 0.0 };
             let mut x = s.dense(theta);
             x[0] = t;
             obs.sample(&x, mode);
@@ -237,55 +240,27 @@ pub fn run<const N: usize, S: HybridSystem<N>, O: Observer<N, S::Mode>>(
             h = remaining;
         }
         if settings.h_fixed.is_none() && h < h_min && h < remaining {
-            return Err(stop(
-                sys,
-                &mode,
-                &x,
-                "the step size collapsed below 1e-14 of the time scale",
-            ));
+            return Err(stop(sys, &mode, &x, "the step size collapsed below 1e-14 of the time scale"));
         }
         stats.steps += 1;
         if stats.steps > settings.max_steps {
-            return Err(stop(
-                sys,
-                &mode,
-                &x,
-                &format!("more than {} steps", settings.max_steps),
-            ));
+            return Err(stop(sys, &mode, &x, &format!("more than {} steps", settings.max_steps)));
         }
         if stats.steps % 512 == 0 {
             obs.progress(t);
         }
         let mut f = |y: &[f64; N], d: &mut [f64; N]| sys.rhs(&mode, y, d);
-        let s = dopri5::step(&mut f, &x, &f0, h, rtol, &atol);
+        let s = settings.method.step(&mut f, &x, &f0, h, rtol, &atol);
         if settings.h_fixed.is_none() && !(s.err <= 1.0) {
             stats.rejected += 1;
-            h *= if s.err.is_nan() {
-                0.2
-            } else {
-                dopri5::step_factor(s.err).min(1.0)
-            };
+            h *= if s.err.is_nan() { 0.2 } else { settings.method.step_factor(s.err).min(1.0) };
             continue;
         }
         match first_crossing(sys, &mode, &s) {
             Some((k, theta)) => {
-                let mut xe = land(
-                    sys,
-                    &mode,
-                    k,
-                    &s,
-                    theta,
-                    rtol,
-                    &atol,
-                    settings.h_fixed.is_some(),
-                    &mut stats,
-                );
+                let mut xe = land(sys, &mode, k, &s, theta, settings, &atol, &mut stats);
                 emitter.emit(&s, xe[0], &mode, obs);
-                chatter = if xe[0] - last_switch <= instant {
-                    chatter + 1
-                } else {
-                    0
-                };
+                chatter = if xe[0] - last_switch <= instant { chatter + 1 } else { 0 };
                 if chatter > 0 {
                     stats.chatter += 1;
                 }
@@ -322,7 +297,7 @@ pub fn run<const N: usize, S: HybridSystem<N>, O: Observer<N, S::Mode>>(
                 x[0] = if h == remaining { t_end } else { t + h };
                 f0 = s.f1;
                 if settings.h_fixed.is_none() {
-                    h *= dopri5::step_factor(s.err);
+                    h *= settings.method.step_factor(s.err);
                 }
             }
         }
@@ -330,25 +305,21 @@ pub fn run<const N: usize, S: HybridSystem<N>, O: Observer<N, S::Mode>>(
     Ok(stats)
 }
 
-fn stop<const N: usize, S: HybridSystem<N>>(
-    sys: &S,
-    mode: &S::Mode,
-    x: &[f64; N],
-    why: &str,
-) -> SimError {
-    SimError {
-        t: x[0],
-        message: why.to_string(),
-        state: sys.describe(mode, x),
-    }
+fn stop<const N: usize, S: HybridSystem<N>>(sys: &S, mode: &S::Mode, x: &[f64; N], why: &str) -> SimError {
+    SimError { t: x[0], message: why.to_string(), state: sys.describe(mode, x) }
 }
 
-/// Samples per step at which switching functions are checked on the dense output, so
-/// that a function crossing zero twice within one step is still seen.
+/// Samples per step at which a switching function is searched once the step is known
+/// to hold a crossing, so that the first of several crossings is the one located.
 const SAMPLES: usize = 4;
 
 /// The earliest switching function that leaves its mode within the step, and the
 /// fraction of the step at which it reaches zero.
+///
+/// Cheap on the many steps without a switching: the values at both ends decide a sign
+/// change, and the rates at both ends (from the FSAL derivatives) reveal an interior
+/// minimum, the only way `g` can dip below zero and come back within a step whose ends
+/// are both inside. Only then is the dense output searched.
 fn first_crossing<const N: usize, S: HybridSystem<N>>(
     sys: &S,
     mode: &S::Mode,
@@ -368,47 +339,46 @@ fn first_crossing<const N: usize, S: HybridSystem<N>>(
             y[0] = s.y0[0] + theta * s.h;
             sys.event(mode, k, &y)
         };
-        let g: Vec<f64> = (0..=SAMPLES)
-            .map(|j| g_at(j as f64 / SAMPLES as f64))
-            .collect();
-        if g[0] < -tol {
+        let (g0, g1) = (g_at(0.0), g_at(1.0));
+        if g0 < -tol {
             // Clearly on the wrong side at the start: the switching is here.
             return Some((k, 0.0));
         }
-        let theta_of = |j: usize| j as f64 / SAMPLES as f64;
-        let mut found = None;
-        for j in 1..=SAMPLES {
-            let (ta, ga, gb) = (theta_of(j - 1), g[j - 1], g[j]);
-            if (ga > 0.0 && gb <= 0.0) || (j == 1 && ga.abs() <= tol && gb < -tol) {
-                found = Some(if ga <= 0.0 {
-                    0.0
-                } else {
-                    illinois(&g_at, ta, ga, theta_of(j), gb)
-                });
-                break;
-            }
-            // A dip between samples: g can go below zero and back between two
-            // positive samples (the stick interval moves with the normal force). Around
-            // a sampled minimum, find the true one and look there.
-            if j < SAMPLES && ga > gb && g[j + 1] > gb {
-                let (tm, gm) = minimise(&g_at, ta, theta_of(j + 1));
-                if gm < -tol {
-                    found = Some(if ga > 0.0 {
-                        illinois(&g_at, ta, ga, tm, gm)
-                    } else {
-                        ta
-                    });
-                    break;
-                }
-            }
-        }
+        let found = if (g0 > 0.0 && g1 <= 0.0) || (g0.abs() <= tol && g1 < -tol) {
+            first_root(&g_at, tol)
+        } else if sys.event_rate(mode, k, &s.y0, &s.f0) < 0.0 && sys.event_rate(mode, k, &s.y1, &s.f1) > 0.0 {
+            let (tm, gm) = minimise(&g_at, 0.0, 1.0);
+            (gm < -tol).then(|| if g0 > 0.0 { illinois(&g_at, 0.0, g0, tm, gm) } else { 0.0 })
+        } else {
+            None
+        };
         if let Some(theta) = found {
-            if best.map_or(true, |(_, bt)| theta < bt) {
+            if best.is_none_or(|(_, bt)| theta < bt) {
                 best = Some((k, theta));
             }
         }
     }
     best
+}
+
+/// The first crossing of a step known to hold one, searched on samples of the dense
+/// output and, between them, around sampled minima.
+fn first_root(g_at: &impl Fn(f64) -> f64, tol: f64) -> Option<f64> {
+    let g: Vec<f64> = (0..=SAMPLES).map(|j| g_at(j as f64 / SAMPLES as f64)).collect();
+    let theta_of = |j: usize| j as f64 / SAMPLES as f64;
+    for j in 1..=SAMPLES {
+        let (ta, ga, gb) = (theta_of(j - 1), g[j - 1], g[j]);
+        if (ga > 0.0 && gb <= 0.0) || (j == 1 && ga.abs() <= tol && gb < -tol) {
+            return Some(if ga <= 0.0 { 0.0 } else { illinois(g_at, ta, ga, theta_of(j), gb) });
+        }
+        if j < SAMPLES && ga > gb && g[j + 1] > gb {
+            let (tm, gm) = minimise(g_at, ta, theta_of(j + 1));
+            if gm < -tol {
+                return Some(if ga > 0.0 { illinois(g_at, ta, ga, tm, gm) } else { ta });
+            }
+        }
+    }
+    None
 }
 
 /// Golden-section search for the minimum of `g` on [a, b]: (argmin, min).
@@ -448,11 +418,7 @@ fn illinois(g: &impl Fn(f64) -> f64, mut a: f64, mut ga: f64, mut b: f64, mut gb
             break;
         }
         let c = (a * gb - b * ga) / (gb - ga);
-        let c = if c.is_finite() && c > a && c < b {
-            c
-        } else {
-            0.5 * (a + b)
-        };
+        let c = if c.is_finite() && c > a && c < b { c } else { 0.5 * (a + b) };
         let gc = g(c);
         if gc > 0.0 {
             a = c;
@@ -485,9 +451,8 @@ fn land<const N: usize, S: HybridSystem<N>>(
     k: usize,
     s: &Step<N>,
     theta: f64,
-    rtol: f64,
+    settings: &Settings,
     atol: &[f64; N],
-    fixed: bool,
     stats: &mut Stats,
 ) -> [f64; N] {
     let dense_at = |th: f64| {
@@ -507,7 +472,7 @@ fn land<const N: usize, S: HybridSystem<N>>(
         })
     };
     if theta > 0.0 && sys.event(mode, k, &s.y0) > tol && monotone(0.0) {
-        if let Some(x) = henon(sys, mode, k, s.y0, rtol, atol, fixed) {
+        if let Some(x) = henon(sys, mode, k, s.y0, settings, atol) {
             stats.henon_steps += 1;
             if x[0] >= s.y0[0] && x[0] <= s.y0[0] + s.h * (1.0 + 1e-9) {
                 return x;
@@ -524,10 +489,10 @@ fn henon<const N: usize, S: HybridSystem<N>>(
     mode: &S::Mode,
     k: usize,
     x: [f64; N],
-    rtol: f64,
+    settings: &Settings,
     atol: &[f64; N],
-    fixed: bool,
 ) -> Option<[f64; N]> {
+    let (rtol, fixed) = (settings.rtol, settings.h_fixed.is_some());
     let mut f = |y: &[f64; N], d: &mut [f64; N]| {
         let mut dx = [0.0; N];
         sys.rhs(mode, y, &mut dx);
@@ -546,7 +511,7 @@ fn henon<const N: usize, S: HybridSystem<N>>(
         if hs.abs() >= remaining.abs() {
             hs = remaining;
         }
-        let st = dopri5::step(&mut f, &z, &fz, hs, rtol, atol);
+        let st = settings.method.step(&mut f, &z, &fz, hs, rtol, atol);
         if fixed || st.err <= 1.0 {
             z = st.y1;
             if hs == remaining {
@@ -554,22 +519,10 @@ fn henon<const N: usize, S: HybridSystem<N>>(
             }
             g += hs;
             fz = st.f1;
-            hs *= dopri5::step_factor(st.err);
+            hs *= settings.method.step_factor(st.err);
         } else {
-            hs *= if st.err.is_nan() {
-                0.2
-            } else {
-                dopri5::step_factor(st.err).min(1.0)
-            };
+            hs *= if st.err.is_nan() { 0.2 } else { settings.method.step_factor(st.err).min(1.0) };
         }
     }
     None
-}
-
-impl<const N: usize> Step<N> {
-    /// A zero-length "step" holding one state, for emitting the initial sample.
-    fn constant(x: [f64; N]) -> Self {
-        let mut f = |_: &[f64; N], d: &mut [f64; N]| *d = [0.0; N];
-        dopri5::step(&mut f, &x, &[0.0; N], 0.0, 1.0, &[1.0; N])
-    }
 }

@@ -2,11 +2,16 @@
 //! adaptive Dormand-Prince integrator, for both rig kinds.
 
 pub mod belt;
+pub mod dop853;
+#[allow(clippy::excessive_precision, clippy::unreadable_literal, dead_code)]
+mod dop853_coefficients;
 pub mod dopri5;
 pub mod driven;
 pub mod hybrid;
+pub mod rk;
 
 pub use hybrid::{Settings, Stats};
+pub use rk::Method;
 
 use crate::error::SimError;
 use crate::model::{BeltModel, DrivenModel, Initial};
@@ -71,11 +76,7 @@ impl<P: FnMut(f64)> Observer<{ belt::DIM }, belt::Mode> for BeltRecorder<'_, P> 
         o.work_dissipated.push(x[belt::WD]);
     }
     fn switched(&mut self, x: &[f64; belt::DIM], from: &belt::Mode, to: &belt::Mode) {
-        self.out.switches.push(Switch {
-            t: x[belt::T],
-            from: from.phase.code(),
-            to: to.phase.code(),
-        });
+        self.out.switches.push(Switch { t: x[belt::T], from: from.phase.code(), to: to.phase.code() });
     }
     fn progress(&mut self, t: f64) {
         (self.progress)(t)
@@ -97,15 +98,8 @@ pub fn simulate_belt(
     x0[belt::V] = i.v;
     x0[belt::Y] = i.phi * model.rig.r;
     x0[belt::W] = i.w;
-    let grid = run.rate.map(|r| Grid {
-        t0: run.t0,
-        dt: 1.0 / r,
-    });
-    let mut rec = BeltRecorder {
-        sys: &sys,
-        out: BeltTrajectory::default(),
-        progress,
-    };
+    let grid = run.rate.map(|r| Grid { t0: run.t0, dt: 1.0 / r });
+    let mut rec = BeltRecorder { sys: &sys, out: BeltTrajectory::default(), progress };
     let stats = hybrid::run(&sys, x0, run.t0 + run.duration, grid, settings, &mut rec)?;
     rec.out.stats = stats;
     Ok(rec.out)
@@ -141,28 +135,31 @@ impl<P: FnMut(f64)> Observer<{ driven::DIM }, belt::Phase> for DrivenRecorder<'_
         o.mode.push(phase.code());
     }
     fn switched(&mut self, x: &[f64; driven::DIM], from: &belt::Phase, to: &belt::Phase) {
-        self.out.switches.push(Switch {
-            t: x[driven::T],
-            from: from.code(),
-            to: to.code(),
-        });
+        self.out.switches.push(Switch { t: x[driven::T], from: from.code(), to: to.code() });
     }
     fn progress(&mut self, t: f64) {
         (self.progress)(t)
     }
 }
 
-/// Simulate the driven-mass rig from rest at `q0` under `drive`.
+/// What to run on the driven mass: time span, output rate, initial position (at rest).
+#[derive(Clone, Debug)]
+pub struct DrivenRun {
+    pub t0: f64,
+    pub duration: f64,
+    pub rate: Option<f64>,
+    pub q0: f64,
+}
+
+/// Simulate the driven-mass rig from rest under `drive`.
 pub fn simulate_driven(
     model: &DrivenModel,
     drive: driven::Drive,
-    t0: f64,
-    duration: f64,
-    rate: Option<f64>,
-    q0: f64,
+    run: &DrivenRun,
     settings: &Settings,
     progress: impl FnMut(f64),
 ) -> Result<DrivenTrajectory, SimError> {
+    let DrivenRun { t0, duration, rate, q0 } = *run;
     let mut settings = settings.clone();
     if let driven::Drive::Samples { dt, .. } = &drive {
         // A sampled drive has a kink at every sample: never step over one.
@@ -173,11 +170,7 @@ pub fn simulate_driven(
     x0[driven::T] = t0;
     x0[driven::Q] = q0;
     let grid = rate.map(|r| Grid { t0, dt: 1.0 / r });
-    let mut rec = DrivenRecorder {
-        sys: &sys,
-        out: DrivenTrajectory::default(),
-        progress,
-    };
+    let mut rec = DrivenRecorder { sys: &sys, out: DrivenTrajectory::default(), progress };
     let stats = hybrid::run(&sys, x0, t0 + duration, grid, &settings, &mut rec)?;
     rec.out.stats = stats;
     Ok(rec.out)
