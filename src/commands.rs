@@ -61,9 +61,10 @@ pub fn simulate(opts: &SimulateOptions, progress: impl FnMut(f64, f64)) -> Resul
     if !(rate > 0.0 && rate.is_finite()) {
         return Err(Error::Usage(format!("--rate must be positive, got {rate}")));
     }
-    if duration * rate > 5e8 {
+    // The run is held in memory (about 80 bytes a sample) and written as text.
+    if duration * rate > 2e7 {
         return Err(Error::Usage(format!(
-            "{} output samples requested (duration {duration} s at {rate} Hz); the limit is 5e8",
+            "{} output samples requested (duration {duration} s at {rate} Hz); the limit is 2e7",
             duration * rate
         )));
     }

@@ -82,8 +82,8 @@ impl PaperParams {
     }
 
     /// Back to SI with the given units: returns the model and the belt velocity.
-    /// `beta2` and `eta2` are implied by `mu0`, `beta3` and `eta12`; they are checked,
-    /// not used, since the paper rounds them.
+    /// `beta2` is implied by `mu0` and `beta3`, `eta2` by `mu0`, `eta1` and `eta12`;
+    /// `beta2` is checked (the paper rounds it), neither is used.
     pub fn to_si(&self, s: &Scales) -> Result<(BeltModel, f64), String> {
         let implied_beta2 = self.mu0 * (self.beta3 - 1.0);
         if (self.beta2 - implied_beta2).abs() > 0.01 * implied_beta2.abs().max(1e-12) {

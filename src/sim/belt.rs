@@ -60,7 +60,12 @@ pub struct Mode {
     pub lifted: bool,
     /// In slip on the linear T+: beyond vmax_p, where the branch is held at Tmin_p.
     pub past_vmax: bool,
+    /// A stick phase entered by settling an accumulation of switchings.
+    pub settled: bool,
 }
+
+/// Switchings at one instant after which `classify_at_rest` settles on stick.
+const SETTLE: u32 = 3;
 
 /// The stick-phase quantities at one state: required force, limits, and their rates.
 #[derive(Clone, Copy, Debug)]
@@ -258,8 +263,11 @@ impl BeltSystem {
     /// with a wider tolerance and stick wins: the physical outcome of an accumulation of
     /// switchings is sticking.
     pub fn classify_at_rest(&self, x: &[f64; DIM], since: f64, chatter: u32) -> Phase {
-        let l = self.stick_limits(&Mode { phase: Phase::Stick, since, lifted: false, past_vmax: false }, x);
-        let settle = chatter >= 3;
+        let l = self.stick_limits(
+            &Mode { phase: Phase::Stick, since, lifted: false, past_vmax: false, settled: false },
+            x,
+        );
+        let settle = chatter >= SETTLE;
         let eps = if settle { 1e-9 } else { 1e-13 } * self.f_scale;
         if l.f_req > l.hi + eps {
             Phase::SlipNeg
@@ -287,13 +295,13 @@ impl BeltSystem {
     fn enter(&self, phase: Phase, x: &mut [f64; DIM], since: f64) -> Mode {
         if phase == Phase::Stick {
             x[V] = self.belt(x[T]).0;
-            return Mode { phase, since: x[T], lifted: false, past_vmax: false };
+            return Mode { phase, since: x[T], lifted: false, past_vmax: false, settled: false };
         }
         if self.model.effects.frictional_memory.is_some() {
             // T~ starts at the static value it broke away from.
             x[TM] = self.static_value(phase.sign(), x, since);
         }
-        let mut mode = Mode { phase, since, lifted: false, past_vmax: false };
+        let mut mode = Mode { phase, since, lifted: false, past_vmax: false, settled: false };
         let u = phase.sign() * (x[V] - self.belt(x[T]).0);
         mode.past_vmax = self.linear_branch(phase) && u > self.model.friction.t_plus.vmax_p;
         mode.lifted = self.contact(&mode, x) <= 0.0;
@@ -386,6 +394,7 @@ impl HybridSystem<DIM> for BeltSystem {
 
     fn event_tol(&self, mode: &Mode, k: usize) -> f64 {
         match (mode.phase, k) {
+            (Phase::Stick, _) if mode.settled => 1e-9 * self.f_scale,
             (Phase::Stick, _) | (_, 1) => 1e-12 * self.f_scale,
             _ => 1e-12 * self.scales()[V],
         }
@@ -405,7 +414,15 @@ impl HybridSystem<DIM> for BeltSystem {
                 self.classify_at_rest(x, x[T], chatter)
             }
         };
-        self.enter(phase, x, mode.since)
+        // A slip that starts from stick broke away after `mode.since`; one that starts
+        // from a reversal has been stuck for no time at all.
+        let since = if mode.phase == Phase::Stick { mode.since } else { x[T] };
+        x[V] = self.belt(x[T]).0;
+        let mut new = self.enter(phase, x, since);
+        // A stick chosen by settling (see `classify_at_rest`) may sit just outside its
+        // limits by the settling tolerance; its switching functions use that tolerance.
+        new.settled = phase == Phase::Stick && chatter >= SETTLE;
+        new
     }
 
     fn initial_mode(&self, x: &mut [f64; DIM]) -> Mode {

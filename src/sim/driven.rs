@@ -60,7 +60,17 @@ pub struct DrivenSystem {
 
 impl DrivenSystem {
     pub fn new(model: DrivenModel, drive: Drive) -> Self {
-        let f_scale = model.friction_terms(1.0, 0.0).0.max(model.friction_terms(-1.0, 0.0).0).max(1e-300);
+        // Forces scale with the static friction or, without friction, with the drive.
+        let drive_scale = match &drive {
+            Drive::Sine(s) => s.amplitude.abs() + s.bias.abs(),
+            Drive::Samples { u, .. } => u.iter().fold(0.0f64, |a, b| a.max(b.abs())),
+        };
+        let f_scale = model
+            .friction_terms(1.0, 0.0)
+            .0
+            .max(model.friction_terms(-1.0, 0.0).0)
+            .max(drive_scale)
+            .max(f64::MIN_POSITIVE);
         DrivenSystem { model, drive, f_scale }
     }
 
@@ -114,6 +124,22 @@ impl HybridSystem<DIM> for DrivenSystem {
             dx[Q] = x[QD];
             dx[QD] = (u - f - self.model.friction.offset) / self.model.rig.big_m;
             dx[WF] = -f * x[QD];
+        }
+    }
+
+    /// A recorded drive is linear between samples: steps end on them.
+    fn next_break(&self, t: f64) -> f64 {
+        match &self.drive {
+            Drive::Sine(_) => f64::INFINITY,
+            Drive::Samples { t0, dt, .. } => {
+                let k = ((t - t0) / dt).floor() + 1.0;
+                let tb = t0 + k * dt;
+                if tb <= t + 1e-9 * dt {
+                    tb + dt
+                } else {
+                    tb
+                }
+            }
         }
     }
 

@@ -45,6 +45,11 @@ pub trait HybridSystem<const N: usize> {
     /// the surface (for example `v = v_b` on entering stick). `chatter` counts the
     /// switchings that came just before at the same instant.
     fn switch(&self, mode: &Self::Mode, k: usize, x: &mut [f64; N], chatter: u32) -> Self::Mode;
+    /// The next time after `t` at which the right-hand side has a kink in time (the
+    /// samples of a recorded drive); steps end there instead of straddling it.
+    fn next_break(&self, _t: f64) -> f64 {
+        f64::INFINITY
+    }
     /// Whether event `k` is only a kink of the right-hand side (a breakpoint: the step
     /// lands on it so that no step straddles it), not a change of phase.
     fn is_breakpoint(&self, _mode: &Self::Mode, _k: usize) -> bool {
@@ -143,7 +148,8 @@ pub struct Stats {
 pub trait Observer<const N: usize, M> {
     /// The state at an output time.
     fn sample(&mut self, x: &[f64; N], mode: &M);
-    /// A switching at `x` (on the surface) from `from` to `to`.
+    /// A switching at `x` (on the surface, before the new mode projects the state)
+    /// from `from` to `to`.
     fn switched(&mut self, _x: &[f64; N], _from: &M, _to: &M) {}
     /// Called every few hundred steps with the current time.
     fn progress(&mut self, _t: f64) {}
@@ -239,6 +245,11 @@ pub fn run<const N: usize, S: HybridSystem<N>, O: Observer<N, S::Mode>>(
         if h > remaining || h * 1.01 >= remaining {
             h = remaining;
         }
+        let t_break = sys.next_break(t);
+        let to_break = t_break < t + h;
+        if to_break {
+            h = t_break - t;
+        }
         if settings.h_fixed.is_none() && h < h_min && h < remaining {
             return Err(stop(sys, &mode, &x, "the step size collapsed below 1e-14 of the time scale"));
         }
@@ -276,11 +287,12 @@ pub fn run<const N: usize, S: HybridSystem<N>, O: Observer<N, S::Mode>>(
                     ));
                 }
                 let breakpoint = sys.is_breakpoint(&mode, k);
+                let on_surface = xe;
                 let new_mode = sys.switch(&mode, k, &mut xe, chatter);
                 if breakpoint {
                     stats.breakpoints += 1;
                 } else {
-                    obs.switched(&xe, &mode, &new_mode);
+                    obs.switched(&on_surface, &mode, &new_mode);
                     stats.switchings += 1;
                     if settings.h_fixed.is_none() {
                         h = h.min(h_start);
@@ -294,7 +306,13 @@ pub fn run<const N: usize, S: HybridSystem<N>, O: Observer<N, S::Mode>>(
             None => {
                 emitter.emit(&s, s.y0[0] + h, &mode, obs);
                 x = s.y1;
-                x[0] = if h == remaining { t_end } else { t + h };
+                x[0] = if h == remaining {
+                    t_end
+                } else if to_break {
+                    t_break
+                } else {
+                    t + h
+                };
                 f0 = s.f1;
                 if settings.h_fixed.is_none() {
                     h *= settings.method.step_factor(s.err);
@@ -366,11 +384,18 @@ fn first_crossing<const N: usize, S: HybridSystem<N>>(
 fn first_root(g_at: &impl Fn(f64) -> f64, tol: f64) -> Option<f64> {
     let g: Vec<f64> = (0..=SAMPLES).map(|j| g_at(j as f64 / SAMPLES as f64)).collect();
     let theta_of = |j: usize| j as f64 / SAMPLES as f64;
+    // Still on the surface the step started on (|g| within tolerance so far)?
+    let mut on_surface = g[0].abs() <= tol;
     for j in 1..=SAMPLES {
         let (ta, ga, gb) = (theta_of(j - 1), g[j - 1], g[j]);
-        if (ga > 0.0 && gb <= 0.0) || (j == 1 && ga.abs() <= tol && gb < -tol) {
-            return Some(if ga <= 0.0 { 0.0 } else { illinois(g_at, ta, ga, theta_of(j), gb) });
+        if ga > 0.0 && gb <= 0.0 {
+            return Some(illinois(g_at, ta, ga, theta_of(j), gb));
         }
+        if on_surface && gb < -tol {
+            // Left the surface to the wrong side: the switching is where it left.
+            return Some(ta);
+        }
+        on_surface &= gb.abs() <= tol;
         if j < SAMPLES && ga > gb && g[j + 1] > gb {
             let (tm, gm) = minimise(g_at, ta, theta_of(j + 1));
             if gm < -tol {

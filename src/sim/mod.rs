@@ -17,12 +17,18 @@ use crate::error::SimError;
 use crate::model::{BeltModel, DrivenModel, Initial};
 use hybrid::{Grid, Observer};
 
-/// A switching instant and the phases on either side (codes as in `mode`).
+/// A switching instant, the phases on either side (codes as in `mode`), the state
+/// there (driven mass: `x` is q, `phi` and `w` are 0) and the friction force in the
+/// phase that ends: at a breakaway, the static friction that was overcome.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct Switch {
     pub t: f64,
     pub from: i8,
     pub to: i8,
+    pub x: f64,
+    pub phi: f64,
+    pub w: f64,
+    pub f: f64,
 }
 
 /// A belt-rig run sampled on a uniform grid. `mode` is sgn(v_rel) (0 in stick); `f` is
@@ -76,7 +82,15 @@ impl<P: FnMut(f64)> Observer<{ belt::DIM }, belt::Mode> for BeltRecorder<'_, P> 
         o.work_dissipated.push(x[belt::WD]);
     }
     fn switched(&mut self, x: &[f64; belt::DIM], from: &belt::Mode, to: &belt::Mode) {
-        self.out.switches.push(Switch { t: x[belt::T], from: from.phase.code(), to: to.phase.code() });
+        self.out.switches.push(Switch {
+            t: x[belt::T],
+            from: from.phase.code(),
+            to: to.phase.code(),
+            x: x[belt::X],
+            phi: x[belt::Y] / self.sys.model.rig.r,
+            w: x[belt::W],
+            f: self.sys.friction(from, x),
+        });
     }
     fn progress(&mut self, t: f64) {
         (self.progress)(t)
@@ -135,7 +149,15 @@ impl<P: FnMut(f64)> Observer<{ driven::DIM }, belt::Phase> for DrivenRecorder<'_
         o.mode.push(phase.code());
     }
     fn switched(&mut self, x: &[f64; driven::DIM], from: &belt::Phase, to: &belt::Phase) {
-        self.out.switches.push(Switch { t: x[driven::T], from: from.code(), to: to.code() });
+        self.out.switches.push(Switch {
+            t: x[driven::T],
+            from: from.code(),
+            to: to.code(),
+            x: x[driven::Q],
+            phi: 0.0,
+            w: 0.0,
+            f: self.sys.friction(*from, x),
+        });
     }
     fn progress(&mut self, t: f64) {
         (self.progress)(t)
@@ -160,18 +182,13 @@ pub fn simulate_driven(
     progress: impl FnMut(f64),
 ) -> Result<DrivenTrajectory, SimError> {
     let DrivenRun { t0, duration, rate, q0 } = *run;
-    let mut settings = settings.clone();
-    if let driven::Drive::Samples { dt, .. } = &drive {
-        // A sampled drive has a kink at every sample: never step over one.
-        settings.h_max = settings.h_max.min(*dt);
-    }
     let sys = driven::DrivenSystem::new(model.clone(), drive);
     let mut x0 = [0.0; driven::DIM];
     x0[driven::T] = t0;
     x0[driven::Q] = q0;
     let grid = rate.map(|r| Grid { t0, dt: 1.0 / r });
     let mut rec = DrivenRecorder { sys: &sys, out: DrivenTrajectory::default(), progress };
-    let stats = hybrid::run(&sys, x0, t0 + duration, grid, &settings, &mut rec)?;
+    let stats = hybrid::run(&sys, x0, t0 + duration, grid, settings, &mut rec)?;
     rec.out.stats = stats;
     Ok(rec.out)
 }

@@ -120,11 +120,12 @@ impl<const N: usize> Step<N> {
     }
 }
 
-/// The weighted RMS norm of an error estimate `e`, scaled by `atol + rtol max(|y0|, |y1|)`.
+/// The scale of each component's error: `atol + rtol max(|y0|, |y1|)`.
 pub(crate) fn scale<const N: usize>(y0: &[f64; N], y1: &[f64; N], rtol: f64, atol: &[f64; N]) -> [f64; N] {
     let mut s = [0.0; N];
     for i in 0..N {
-        s[i] = atol[i] + rtol * y0[i].abs().max(y1[i].abs());
+        // Never zero: a component that is exactly zero with zero error must not be 0/0.
+        s[i] = atol[i] + rtol * y0[i].abs().max(y1[i].abs()) + f64::MIN_POSITIVE;
     }
     s
 }
