@@ -10,6 +10,7 @@
 
 pub mod commands;
 pub mod error;
+pub mod identify;
 pub mod io;
 pub mod model;
 pub mod report;

@@ -3,6 +3,7 @@
 
 use super::*;
 use crate::error::InputError;
+use crate::io::tomlfile::{self, check_belt_rig, Checks, Violation, ANY, FRACTION, NON_NEGATIVE, POSITIVE};
 use std::path::Path;
 
 #[derive(Serialize, Deserialize)]
@@ -52,10 +53,12 @@ pub fn parse_model(text: &str, file: &str) -> Result<ModelFile, InputError> {
         field: field.map(str::to_string),
         message,
     };
-    let table: toml::Table = toml::from_str(text).map_err(|e| de_error(text, file, &e))?;
+    let table: toml::Table = tomlfile::parse(text, file)?;
     let kind = match table.get("kind") {
         Some(toml::Value::String(s)) => s.clone(),
-        Some(_) => return Err(err(line_of(text, &["kind"]), Some("kind"), "must be a string".into())),
+        Some(_) => {
+            return Err(err(tomlfile::line_of(text, &["kind"]), Some("kind"), "must be a string".into()))
+        }
         None => {
             return Err(err(
                 None,
@@ -66,7 +69,7 @@ pub fn parse_model(text: &str, file: &str) -> Result<ModelFile, InputError> {
     };
     let mf = match kind.as_str() {
         "belt" => {
-            let f: BeltFile = toml::from_str(text).map_err(|e| de_error(text, file, &e))?;
+            let f: BeltFile = tomlfile::parse(text, file)?;
             ModelFile {
                 model: Model::Belt(BeltModel { rig: f.rig, friction: f.friction, effects: f.effects }),
                 stderr: f.stderr,
@@ -74,7 +77,7 @@ pub fn parse_model(text: &str, file: &str) -> Result<ModelFile, InputError> {
             }
         }
         "driven_mass" => {
-            let f: DrivenFile = toml::from_str(text).map_err(|e| de_error(text, file, &e))?;
+            let f: DrivenFile = tomlfile::parse(text, file)?;
             ModelFile {
                 model: Model::DrivenMass(DrivenModel {
                     rig: f.rig,
@@ -87,7 +90,7 @@ pub fn parse_model(text: &str, file: &str) -> Result<ModelFile, InputError> {
         }
         other => {
             return Err(err(
-                line_of(text, &["kind"]),
+                tomlfile::line_of(text, &["kind"]),
                 Some("kind"),
                 format!("unknown rig kind `{other}`: expected `belt` or `driven_mass`"),
             ))
@@ -95,7 +98,7 @@ pub fn parse_model(text: &str, file: &str) -> Result<ModelFile, InputError> {
     };
     if let Some(v) = first_violation(&mf) {
         let path: Vec<&str> = v.path.split('.').collect();
-        return Err(err(line_of(text, &path), Some(&v.path), v.message));
+        return Err(err(tomlfile::line_of(text, &path), Some(&v.path), v.message));
     }
     Ok(mf)
 }
@@ -123,151 +126,98 @@ pub fn to_toml(mf: &ModelFile) -> String {
     body.expect("a model of finite numbers always serialises")
 }
 
-fn de_error(text: &str, file: &str, e: &toml::de::Error) -> InputError {
-    let line = e.span().map(|s| line_number(text, s.start));
-    let mut message = e.message().trim().replace('\n', "; ");
-    let field =
-        message.split('`').nth(1).filter(|_| message.starts_with("unknown field")).map(str::to_string);
-    // A syntax error's own words rarely say which setting it is in: quote the line.
-    if let Some(l) = line.and_then(|l| text.lines().nth(l - 1)) {
-        if !message.starts_with("unknown field") && !l.trim().is_empty() {
-            message = format!("{message} (the line reads `{}`)", l.trim());
-        }
-    }
-    InputError { file: file.to_string(), line, field, message }
-}
-
-fn line_number(text: &str, offset: usize) -> usize {
-    text[..offset.min(text.len())].bytes().filter(|&b| b == b'\n').count() + 1
-}
-
-/// The line of the value at a dotted key path, for messages about values that parsed.
-fn line_of(text: &str, path: &[&str]) -> Option<usize> {
-    let doc = toml_edit::ImDocument::parse(text).ok()?;
-    let mut item = doc.as_item();
-    for k in path {
-        item = item.get(k)?;
-    }
-    item.span().map(|s| line_number(text, s.start))
-}
-
-struct Violation {
-    path: String,
-    message: String,
-}
-
-/// A constraint on one value: a predicate and what the value must be.
-type Rule = (fn(f64) -> bool, &'static str);
-const POSITIVE: Rule = (|v| v > 0.0, "must be positive");
-const NON_NEGATIVE: Rule = (|v| v >= 0.0, "must be zero or positive");
-const ANY: Rule = (|_| true, "");
-const FRACTION: Rule = (|v| (0.0..1.0).contains(&v), "must be in [0, 1)");
-
 /// The first value out of its range, walking the file in a fixed order.
 fn first_violation(mf: &ModelFile) -> Option<Violation> {
-    let mut checks: Vec<(String, f64, Rule)> = Vec::new();
-    let mut add = |path: &str, v: f64, r: Rule| checks.push((path.to_string(), v, r));
+    let mut checks = Checks::default();
     match &mf.model {
         Model::Belt(m) => {
-            let r = &m.rig;
-            add("rig.m", r.m, POSITIVE);
-            add("rig.J", r.j, POSITIVE);
-            add("rig.r", r.r, POSITIVE);
-            add(
-                "rig.k1",
-                r.k1,
-                (|v| v > 0.0, "must be positive: the block's spring to the base sets the rig's time scale"),
-            );
-            add("rig.k2", r.k2, NON_NEGATIVE);
-            add("rig.k3", r.k3, NON_NEGATIVE);
-            add("rig.c1", r.c1, NON_NEGATIVE);
-            add("rig.c2", r.c2, NON_NEGATIVE);
+            check_belt_rig(&mut checks, &m.rig);
             let f = &m.friction;
-            add("friction.mu0", f.mu0, NON_NEGATIVE);
-            add("friction.t_plus.Ts_p", f.t_plus.ts_p, NON_NEGATIVE);
-            add("friction.t_plus.Tmin_p", f.t_plus.tmin_p, NON_NEGATIVE);
-            add(
+            checks.add("friction.mu0", f.mu0, NON_NEGATIVE);
+            checks.add("friction.t_plus.Ts_p", f.t_plus.ts_p, NON_NEGATIVE);
+            checks.add("friction.t_plus.Tmin_p", f.t_plus.tmin_p, NON_NEGATIVE);
+            checks.add(
                 "friction.t_plus.vmax_p",
                 f.t_plus.vmax_p,
                 (|v| v > 0.0, "must be positive: the speed at which T+ reaches Tmin_p"),
             );
-            add("friction.t_minus.Tinf_n", f.t_minus.tinf_n, NON_NEGATIVE);
-            add("friction.t_minus.A1", f.t_minus.a1, NON_NEGATIVE);
-            add("friction.t_minus.A2", f.t_minus.a2, NON_NEGATIVE);
-            add(
+            checks.add("friction.t_minus.Tinf_n", f.t_minus.tinf_n, NON_NEGATIVE);
+            checks.add("friction.t_minus.A1", f.t_minus.a1, NON_NEGATIVE);
+            checks.add("friction.t_minus.A2", f.t_minus.a2, NON_NEGATIVE);
+            checks.add(
                 "friction.t_minus.t1",
                 f.t_minus.t1,
                 (|v| v > 0.0, "must be positive: a velocity constant of T-"),
             );
-            add(
+            checks.add(
                 "friction.t_minus.t2",
                 f.t_minus.t2,
                 (|v| v > 0.0, "must be positive: a velocity constant of T-"),
             );
             let e = &m.effects;
             if let Some(s) = &e.stribeck {
-                add("effects.stribeck.Tc", s.tc, NON_NEGATIVE);
-                add("effects.stribeck.Ts", s.ts, NON_NEGATIVE);
-                add("effects.stribeck.vs", s.vs, POSITIVE);
-                add("effects.stribeck.delta", s.delta, POSITIVE);
+                checks.add("effects.stribeck.Tc", s.tc, NON_NEGATIVE);
+                checks.add("effects.stribeck.Ts", s.ts, NON_NEGATIVE);
+                checks.add("effects.stribeck.vs", s.vs, POSITIVE);
+                checks.add("effects.stribeck.delta", s.delta, POSITIVE);
             }
             if let Some(d) = &e.dwell_time {
-                add("effects.dwell_time.g", d.g, NON_NEGATIVE);
-                add("effects.dwell_time.tau", d.tau, POSITIVE);
+                checks.add("effects.dwell_time.g", d.g, NON_NEGATIVE);
+                checks.add("effects.dwell_time.tau", d.tau, POSITIVE);
             }
             if let Some(d) = &e.frictional_memory {
-                add("effects.frictional_memory.tau", d.tau, POSITIVE);
+                checks.add("effects.frictional_memory.tau", d.tau, POSITIVE);
             }
             if let Some(d) = &e.fade {
-                add("effects.fade.d", d.d, FRACTION);
-                add("effects.fade.s0", d.s0, POSITIVE);
+                checks.add("effects.fade.d", d.d, FRACTION);
+                checks.add("effects.fade.s0", d.s0, POSITIVE);
             }
             if let Some(d) = &e.belt_speed_ripple {
-                add("effects.belt_speed_ripple.eps", d.eps, FRACTION);
-                add("effects.belt_speed_ripple.f", d.f, POSITIVE);
-                add("effects.belt_speed_ripple.psi", d.psi, ANY);
+                checks.add("effects.belt_speed_ripple.eps", d.eps, FRACTION);
+                checks.add("effects.belt_speed_ripple.f", d.f, POSITIVE);
+                checks.add("effects.belt_speed_ripple.psi", d.psi, ANY);
             }
             if let Some(d) = &e.pivot_friction {
-                add("effects.pivot_friction.Fp", d.fp, NON_NEGATIVE);
+                checks.add("effects.pivot_friction.Fp", d.fp, NON_NEGATIVE);
             }
         }
         Model::DrivenMass(m) => {
-            add("rig.M", m.rig.big_m, POSITIVE);
-            add("friction.Fc", m.friction.fc, NON_NEGATIVE);
-            add("friction.Fv", m.friction.fv, NON_NEGATIVE);
-            add("friction.offset", m.friction.offset, ANY);
+            checks.add("rig.M", m.rig.big_m, POSITIVE);
+            checks.add("friction.Fc", m.friction.fc, NON_NEGATIVE);
+            checks.add("friction.Fv", m.friction.fv, NON_NEGATIVE);
+            checks.add("friction.offset", m.friction.offset, ANY);
             if let Some(a) = &m.effects.asymmetry {
-                add("effects.asymmetry.Fc_p", a.fc_p, NON_NEGATIVE);
-                add("effects.asymmetry.Fc_n", a.fc_n, NON_NEGATIVE);
-                add("effects.asymmetry.Fv_p", a.fv_p, NON_NEGATIVE);
-                add("effects.asymmetry.Fv_n", a.fv_n, NON_NEGATIVE);
+                checks.add("effects.asymmetry.Fc_p", a.fc_p, NON_NEGATIVE);
+                checks.add("effects.asymmetry.Fc_n", a.fc_n, NON_NEGATIVE);
+                checks.add("effects.asymmetry.Fv_p", a.fv_p, NON_NEGATIVE);
+                checks.add("effects.asymmetry.Fv_n", a.fv_n, NON_NEGATIVE);
             }
             if let Some(s) = &m.effects.stribeck {
-                add("effects.stribeck.Fs", s.fs, NON_NEGATIVE);
-                add("effects.stribeck.vs", s.vs, POSITIVE);
-                add("effects.stribeck.delta", s.delta, POSITIVE);
+                checks.add("effects.stribeck.Fs", s.fs, NON_NEGATIVE);
+                checks.add("effects.stribeck.vs", s.vs, POSITIVE);
+                checks.add("effects.stribeck.delta", s.delta, POSITIVE);
             }
         }
     }
     let s = &mf.simulation;
     if let Some(v) = s.v_b {
-        add("simulation.v_b", v, ANY);
+        checks.add("simulation.v_b", v, ANY);
     }
     if let Some(v) = s.duration {
-        add("simulation.duration", v, POSITIVE);
+        checks.add("simulation.duration", v, POSITIVE);
     }
     if let Some(v) = s.rate {
-        add("simulation.rate", v, POSITIVE);
+        checks.add("simulation.rate", v, POSITIVE);
     }
     if let Some(i) = &s.initial {
         for (k, v) in [("x", i.x), ("v", i.v), ("phi", i.phi), ("w", i.w)] {
-            add(&format!("simulation.initial.{k}"), v, ANY);
+            checks.add(&format!("simulation.initial.{k}"), v, ANY);
         }
     }
     if let Some(d) = &s.drive {
-        add("simulation.drive.amplitude", d.amplitude, ANY);
-        add("simulation.drive.frequency", d.frequency, POSITIVE);
-        add("simulation.drive.bias", d.bias, ANY);
+        checks.add("simulation.drive.amplitude", d.amplitude, ANY);
+        checks.add("simulation.drive.frequency", d.frequency, POSITIVE);
+        checks.add("simulation.drive.bias", d.bias, ANY);
     }
     let names = parameter_names(&mf.model);
     for (k, v) in &mf.stderr {
@@ -277,17 +227,9 @@ fn first_violation(mf: &ModelFile) -> Option<Violation> {
                 message: format!("not a parameter of this model (its parameters: {})", names.join(", ")),
             });
         }
-        add(&format!("stderr.{k}"), *v, NON_NEGATIVE);
+        checks.add(&format!("stderr.{k}"), *v, NON_NEGATIVE);
     }
-    checks.into_iter().find_map(|(path, v, (ok, what))| {
-        if !v.is_finite() {
-            Some(Violation { path, message: format!("must be a finite number, got {v}") })
-        } else if !ok(v) {
-            Some(Violation { path, message: format!("{what}, got {v}") })
-        } else {
-            None
-        }
-    })
+    checks.first_violation()
 }
 
 /// The names of a model's numeric parameters (the leaves of its file), so that a

@@ -2,6 +2,9 @@
 //! into place, so an interrupted run never leaves half a file, and no output may be one
 //! of the run's inputs.
 
+pub mod rig;
+pub mod tomlfile;
+
 use crate::error::{Error, Result};
 use std::io::Write;
 use std::path::{Path, PathBuf};

@@ -1,0 +1,356 @@
+//! The equation-error fit: the branches T+ and T- and mu0 from the reconstructed
+//! friction force, jointly over all recordings of one rig.
+//!
+//! In slip, `F = -s max(0, T_s(u) + mu0 dN)` with `s = sgn(v_rel)`, `u = |v_rel|`
+//! (MODEL.md §1); a breakaway is the same law at `u = 0`. Every parameter is positive and
+//! is fitted as its logarithm, so it stays positive by construction. The start comes from
+//! variable projection: for fixed t1, t2 and vmax_p the law is linear in the rest, so a
+//! grid over those three and a linear least-squares solve at each point gives a start
+//! from which Levenberg-Marquardt converges without a guess from the user.
+
+use super::lm::LevenbergMarquardt;
+use argmin::core::{Error as ArgminError, Executor, Jacobian, Operator, State};
+use nalgebra::{DMatrix, DVector};
+
+/// The names of the base model's friction parameters, in the order of [`Params`].
+pub const NAMES: [&str; 9] = ["Ts_p", "Tmin_p", "vmax_p", "Tinf_n", "A1", "A2", "t1", "t2", "mu0"];
+const TS_P: usize = 0;
+const TMIN_P: usize = 1;
+const VMAX_P: usize = 2;
+const TINF_N: usize = 3;
+const A1: usize = 4;
+const A2: usize = 5;
+const T1: usize = 6;
+const T2: usize = 7;
+const MU0: usize = 8;
+const POS: [usize; 3] = [TS_P, TMIN_P, VMAX_P];
+const NEG: [usize; 5] = [TINF_N, A1, A2, T1, T2];
+
+pub type Params = [f64; 9];
+
+/// One observation of the friction law.
+#[derive(Clone, Copy, Debug)]
+pub struct Obs {
+    /// Slip speed |v_rel| (0 for a breakaway).
+    pub u: f64,
+    /// Slip direction: +1 (v_rel > 0, T+) or -1 (T-).
+    pub sign: f64,
+    pub dn: f64,
+    /// Reconstructed friction force.
+    pub f: f64,
+    /// 1 / standard deviation of `f`.
+    pub weight: f64,
+}
+
+/// Friction magnitude `T_s(u) + mu0 dN` (unclamped) and its derivatives in the
+/// parameters.
+fn law(p: &Params, o: &Obs) -> (f64, [f64; 9]) {
+    let mut d = [0.0; 9];
+    let t = if o.sign > 0.0 {
+        let (ts, tmin, vmax) = (p[TS_P], p[TMIN_P], p[VMAX_P]);
+        if o.u < vmax {
+            d[TS_P] = 1.0 - o.u / vmax;
+            d[TMIN_P] = o.u / vmax;
+            d[VMAX_P] = o.u * (ts - tmin) / (vmax * vmax);
+            ts - o.u * (ts - tmin) / vmax
+        } else {
+            d[TMIN_P] = 1.0;
+            tmin
+        }
+    } else {
+        let (e1, e2) = ((-o.u / p[T1]).exp(), (-o.u / p[T2]).exp());
+        d[TINF_N] = 1.0;
+        d[A1] = e1;
+        d[A2] = e2;
+        d[T1] = p[A1] * e1 * o.u / (p[T1] * p[T1]);
+        d[T2] = p[A2] * e2 * o.u / (p[T2] * p[T2]);
+        p[TINF_N] + p[A1] * e1 + p[A2] * e2
+    };
+    d[MU0] = o.dn;
+    (t + p[MU0] * o.dn, d)
+}
+
+/// The model's friction force for an observation, `-s max(0, T + mu0 dN)`.
+pub fn predict(p: &Params, o: &Obs) -> f64 {
+    -o.sign * law(p, o).0.max(0.0)
+}
+
+/// The least-squares problem in the logarithms of the free parameters.
+struct Problem<'a> {
+    obs: &'a [Obs],
+    free: Vec<usize>,
+    fixed: Params,
+}
+
+impl Problem<'_> {
+    fn params(&self, z: &DVector<f64>) -> Params {
+        let mut p = self.fixed;
+        for (k, &i) in self.free.iter().enumerate() {
+            p[i] = z[k].exp();
+        }
+        p
+    }
+}
+
+impl Operator for Problem<'_> {
+    type Param = DVector<f64>;
+    type Output = DVector<f64>;
+    fn apply(&self, z: &DVector<f64>) -> Result<DVector<f64>, ArgminError> {
+        let p = self.params(z);
+        Ok(DVector::from_iterator(self.obs.len(), self.obs.iter().map(|o| o.weight * (o.f - predict(&p, o)))))
+    }
+}
+
+impl Jacobian for Problem<'_> {
+    type Param = DVector<f64>;
+    type Jacobian = DMatrix<f64>;
+    fn jacobian(&self, z: &DVector<f64>) -> Result<DMatrix<f64>, ArgminError> {
+        let p = self.params(z);
+        let mut j = DMatrix::zeros(self.obs.len(), self.free.len());
+        for (r, o) in self.obs.iter().enumerate() {
+            let (t, d) = law(&p, o);
+            if t <= 0.0 {
+                continue; // lifted off: the clamped law does not move
+            }
+            for (k, &i) in self.free.iter().enumerate() {
+                // r = w (f + s T): dr/dz_i = w s dT/dp_i p_i.
+                j[(r, k)] = o.weight * o.sign * d[i] * p[i];
+            }
+        }
+        Ok(j)
+    }
+}
+
+/// The fitted parameters, their standard errors, and what could not be told.
+#[derive(Clone, Debug)]
+pub struct Fit {
+    pub params: Params,
+    /// Standard errors (NaN for a parameter that was not identified).
+    pub stderr: Params,
+    pub identified: [bool; 9],
+    pub warnings: Vec<String>,
+    /// Root-mean-square of the force residual [N] and the reduced chi-square.
+    pub rmse: f64,
+    pub chi2: f64,
+    pub iterations: u64,
+    pub n_obs: usize,
+}
+
+/// Fit the branches to `obs`. `prior` holds the values used for a branch the data
+/// never exercise (they are then reported as not identified).
+pub fn fit(obs: &[Obs], prior: &Params) -> Result<Fit, String> {
+    let n_pos = obs.iter().filter(|o| o.sign > 0.0 && o.u > 0.0).count();
+    let n_neg = obs.iter().filter(|o| o.sign < 0.0 && o.u > 0.0).count();
+    let mut warnings = Vec::new();
+    // A branch needs several times more slip samples than it has parameters.
+    let pos = n_pos >= 10 * POS.len();
+    let neg = n_neg >= 10 * NEG.len();
+    if !pos && !neg {
+        return Err(format!(
+            "too few slip samples to fit a branch ({n_pos} with v_rel > 0, {n_neg} with v_rel < 0): \
+             the recordings show no clear stick-slip"
+        ));
+    }
+    if !pos {
+        warnings.push(format!(
+            "T+ is not identified: {n_pos} samples slip with v_rel > 0 (a recording with the belt at v_b < 0 exercises it); \
+             its values are the start values"
+        ));
+    }
+    if !neg {
+        warnings.push(format!(
+            "T- is not identified: {n_neg} samples slip with v_rel < 0 (a recording with the belt at v_b > 0 exercises it); \
+             its values are the start values"
+        ));
+    }
+    let mut start = initial(obs, prior, pos, neg);
+    let mut free: Vec<usize> = Vec::new();
+    if pos {
+        free.extend(POS);
+    }
+    if neg {
+        free.extend(NEG);
+    }
+    free.push(MU0);
+    // Beyond the fastest slip seen, vmax_p and Tmin_p cannot both be told: then only
+    // the slope is seen, and vmax_p is held at the fastest slip.
+    let umax_pos = obs.iter().filter(|o| o.sign > 0.0).map(|o| o.u).fold(0.0, f64::max);
+    if pos && start[VMAX_P] >= umax_pos {
+        start[VMAX_P] = umax_pos;
+        free.retain(|&i| i != VMAX_P);
+        warnings.push(format!(
+            "vmax_p is not identified: the slip never reached the end of the linear branch (fastest {umax_pos:.4} m/s); \
+             it is held there and Tmin_p extrapolates the line"
+        ));
+    }
+    let problem = Problem { obs, free: free.clone(), fixed: start };
+    let z0 = DVector::from_iterator(free.len(), free.iter().map(|&i| start[i].max(1e-12).ln()));
+    let res = Executor::new(problem, LevenbergMarquardt::new())
+        .configure(|s| s.param(z0).max_iters(500))
+        .run()
+        .map_err(|e| format!("the fit failed: {e}"))?;
+    let iterations = res.state.get_iter();
+    let z = res.state.get_best_param().cloned().ok_or("the fit returned no parameters")?;
+    let problem = Problem { obs, free: free.clone(), fixed: start };
+    let params = problem.params(&z);
+    let r = problem.apply(&z).map_err(|e| e.to_string())?;
+    let j = problem.jacobian(&z).map_err(|e| e.to_string())?;
+    let dof = (obs.len() as f64 - free.len() as f64).max(1.0);
+    let chi2 = r.norm_squared() / dof;
+    let rmse =
+        (obs.iter().map(|o| (o.f - predict(&params, o)).powi(2)).sum::<f64>() / obs.len() as f64).sqrt();
+    let mut stderr = [f64::NAN; 9];
+    let mut identified = [false; 9];
+    let jtj = j.tr_mul(&j);
+    match jtj.clone().try_inverse() {
+        Some(cov) => {
+            for (k, &i) in free.iter().enumerate() {
+                let se_z = (chi2 * cov[(k, k)]).sqrt();
+                stderr[i] = params[i] * se_z;
+                identified[i] = se_z.is_finite();
+                if se_z > 0.5 {
+                    warnings.push(format!(
+                        "{} is poorly identified: standard error {:.0} % of its value",
+                        NAMES[i],
+                        100.0 * stderr[i] / params[i]
+                    ));
+                }
+            }
+            if neg {
+                let (k1, k2) = (free.iter().position(|&i| i == T1), free.iter().position(|&i| i == T2));
+                if let (Some(k1), Some(k2)) = (k1, k2) {
+                    let corr = cov[(k1, k2)] / (cov[(k1, k1)] * cov[(k2, k2)]).sqrt();
+                    let sep = (z[k1] - z[k2]).abs();
+                    let se = (chi2 * (cov[(k1, k1)] + cov[(k2, k2)] - 2.0 * cov[(k1, k2)])).sqrt();
+                    if sep < 2.0 * se || corr.abs() > 0.995 {
+                        warnings.push(format!(
+                            "t1 and t2 are not separated by the data (ln t2/t1 = {sep:.3} against a standard error of {se:.3}, \
+                             correlation {corr:.3}): the two exponentials act as one"
+                        ));
+                    }
+                }
+            }
+        }
+        None => warnings
+            .push("the fit's Jacobian is singular: no standard errors (parameters not identifiable)".into()),
+    }
+    Ok(Fit { params, stderr, identified, warnings, rmse, chi2, iterations, n_obs: obs.len() })
+}
+
+/// A start from variable projection over (t1, t2, vmax_p), on at most a few thousand
+/// observations.
+fn initial(obs: &[Obs], prior: &Params, pos: bool, neg: bool) -> Params {
+    let stride = (obs.len() / 3000).max(1);
+    let sub: Vec<&Obs> = obs.iter().step_by(stride).collect();
+    let umax = |s: f64| sub.iter().filter(|o| o.sign == s).map(|o| o.u).fold(0.0, f64::max).max(1e-9);
+    let (up, un) = (umax(1.0), umax(-1.0));
+    let logspace = |a: f64, b: f64, n: usize| -> Vec<f64> {
+        (0..n).map(|k| a * (b / a).powf(k as f64 / (n - 1).max(1) as f64)).collect()
+    };
+    let t_grid = if neg { logspace(un / 300.0, 3.0 * un, 16) } else { vec![prior[T1]] };
+    let v_grid = if pos { logspace(up / 20.0, 1.5 * up, 10) } else { vec![prior[VMAX_P]] };
+    let mut best = (f64::INFINITY, *prior);
+    for (a, &t1) in t_grid.iter().enumerate() {
+        for &t2 in t_grid.iter().skip(a + 1).chain(if neg { None } else { Some(&prior[T2]) }) {
+            for &vmax in &v_grid {
+                // Unknowns: Ts_p, slope*vmax (= Ts_p - Tmin_p), Tinf_n, A1, A2, mu0.
+                let mut m = DMatrix::zeros(sub.len(), 6);
+                let mut rhs = DVector::zeros(sub.len());
+                for (r, o) in sub.iter().enumerate() {
+                    // f = -s (T + mu0 dN)  =>  -s f = T + mu0 dN, linear in the unknowns.
+                    rhs[r] = -o.sign * o.f * o.weight;
+                    if o.sign > 0.0 {
+                        m[(r, 0)] = o.weight;
+                        m[(r, 1)] = -o.weight * o.u.min(vmax) / vmax;
+                    } else {
+                        m[(r, 2)] = o.weight;
+                        m[(r, 3)] = o.weight * (-o.u / t1).exp();
+                        m[(r, 4)] = o.weight * (-o.u / t2).exp();
+                    }
+                    m[(r, 5)] = o.weight * o.dn;
+                }
+                let keep: Vec<usize> = (0..6)
+                    .filter(|&c| {
+                        if c < 2 {
+                            pos
+                        } else if c < 5 {
+                            neg
+                        } else {
+                            true
+                        }
+                    })
+                    .collect();
+                let mk = m.select_columns(&keep);
+                let Ok(sol) = mk.clone().svd(true, true).solve(&rhs, 1e-12) else { continue };
+                let res = (&mk * &sol - &rhs).norm_squared();
+                if res < best.0 {
+                    let mut c = [0.0; 6];
+                    for (k, &col) in keep.iter().enumerate() {
+                        c[col] = sol[k];
+                    }
+                    let mut p = *prior;
+                    if pos {
+                        p[TS_P] = c[0].abs().max(1e-6);
+                        p[TMIN_P] = (c[0] - c[1]).abs().max(1e-6);
+                        p[VMAX_P] = vmax;
+                    }
+                    if neg {
+                        p[TINF_N] = c[2].abs().max(1e-6);
+                        p[A1] = c[3].abs().max(1e-6);
+                        p[A2] = c[4].abs().max(1e-6);
+                        p[T1] = t1;
+                        p[T2] = t2;
+                    }
+                    p[MU0] = c[5].abs().max(1e-6);
+                    best = (res, p);
+                }
+            }
+        }
+    }
+    best.1
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TRUTH: Params = [3.63, 0.86, 0.27, 1.42, 2.3929, 2.1271, 0.0342, 0.30529, 1.1];
+
+    /// Observations of the law itself, both branches, with a normal force that varies
+    /// independently of the speed: the fit must return the truth to round-off.
+    #[test]
+    fn recovers_the_law_from_exact_observations() {
+        let mut obs = Vec::new();
+        for k in 0..2000 {
+            let u = 0.5 * (k as f64 / 2000.0).powi(2);
+            let dn = 0.8 * (0.37 * k as f64).sin();
+            for sign in [1.0, -1.0] {
+                let mut o = Obs { u, sign, dn, f: 0.0, weight: 1.0 };
+                o.f = predict(&TRUTH, &o);
+                obs.push(o);
+            }
+        }
+        let prior = [1.0; 9];
+        let fit = fit(&obs, &prior).unwrap();
+        for i in 0..9 {
+            let rel = (fit.params[i] - TRUTH[i]).abs() / TRUTH[i];
+            assert!(rel < 1e-8, "{}: {} vs {}", NAMES[i], fit.params[i], TRUTH[i]);
+        }
+        assert!(fit.warnings.is_empty(), "{:?}", fit.warnings);
+    }
+
+    #[test]
+    fn one_branch_only_is_said() {
+        let obs: Vec<Obs> = (0..500)
+            .map(|k| {
+                let mut o =
+                    Obs { u: k as f64 / 1000.0, sign: -1.0, dn: (k as f64).cos(), f: 0.0, weight: 1.0 };
+                o.f = predict(&TRUTH, &o);
+                o
+            })
+            .collect();
+        let fit = fit(&obs, &TRUTH).unwrap();
+        assert!(fit.warnings.iter().any(|w| w.starts_with("T+ is not identified")), "{:?}", fit.warnings);
+        assert!(!fit.identified[TS_P] && fit.identified[TINF_N]);
+    }
+}

@@ -1,0 +1,230 @@
+//! Levenberg-Marquardt as an argmin [`Solver`].
+//!
+//! argmin 0.11 has Gauss-Newton but not Levenberg-Marquardt (an open request there), and
+//! Gauss-Newton diverges from the rough starts that friction fits get. This is the
+//! damped Gauss-Newton step of K. Madsen, H. B. Nielsen and O. Tingleff, *Methods for
+//! Non-Linear Least Squares Problems* (2nd ed., 2004), Algorithm 3.16: the step solves
+//! `(J'J + lambda diag(J'J)) h = -J'r` (Marquardt's scaling, so the damping is invariant
+//! to the parameters' units), and lambda follows the gain ratio with Nielsen's update.
+//!
+//! Any problem implementing argmin's `Operator` (residuals) and `Jacobian` runs on it:
+//!
+//! ```
+//! use argmin::core::{Executor, Jacobian, Operator, Error};
+//! use frictionid::identify::lm::LevenbergMarquardt;
+//! use nalgebra::{DMatrix, DVector};
+//!
+//! /// Fit y = a exp(-b t) to three points.
+//! struct Decay;
+//! impl Operator for Decay {
+//!     type Param = DVector<f64>;
+//!     type Output = DVector<f64>;
+//!     fn apply(&self, p: &DVector<f64>) -> Result<DVector<f64>, Error> {
+//!         Ok(DVector::from_iterator(3, (0..3).map(|i| p[0] * (-p[1] * i as f64).exp() - 2.0 * (-0.5 * i as f64).exp())))
+//!     }
+//! }
+//! impl Jacobian for Decay {
+//!     type Param = DVector<f64>;
+//!     type Jacobian = DMatrix<f64>;
+//!     fn jacobian(&self, p: &DVector<f64>) -> Result<DMatrix<f64>, Error> {
+//!         Ok(DMatrix::from_fn(3, 2, |i, j| {
+//!             let e = (-p[1] * i as f64).exp();
+//!             if j == 0 { e } else { -p[0] * i as f64 * e }
+//!         }))
+//!     }
+//! }
+//! let res = Executor::new(Decay, LevenbergMarquardt::new())
+//!     .configure(|s| s.param(DVector::from_vec(vec![1.0, 2.0])).max_iters(100))
+//!     .run()
+//!     .unwrap();
+//! let p = res.state.best_param.unwrap();
+//! assert!((p[0] - 2.0).abs() < 1e-10 && (p[1] - 0.5).abs() < 1e-10);
+//! ```
+
+use argmin::core::{
+    Error, IterState, Jacobian, Operator, Problem, Solver, State, TerminationReason, TerminationStatus, KV,
+};
+use nalgebra::{DMatrix, DVector};
+
+type St = IterState<DVector<f64>, (), DMatrix<f64>, (), DVector<f64>, f64>;
+
+/// The solver's settings and its damping state.
+#[derive(Clone, Debug)]
+pub struct LevenbergMarquardt {
+    /// Stop when the relative decrease of the cost falls below this.
+    ftol: f64,
+    /// Stop when the step is this small relative to the parameters.
+    xtol: f64,
+    /// Stop when the largest gradient component (scaled) falls below this.
+    gtol: f64,
+    lambda: f64,
+    nu: f64,
+    converged: Option<&'static str>,
+}
+
+impl Default for LevenbergMarquardt {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl LevenbergMarquardt {
+    pub fn new() -> Self {
+        LevenbergMarquardt { ftol: 1e-12, xtol: 1e-12, gtol: 1e-12, lambda: 1e-3, nu: 2.0, converged: None }
+    }
+    /// Relative cost decrease below which the fit has converged, in (0, 1).
+    pub fn with_ftol(mut self, ftol: f64) -> Result<Self, Error> {
+        if !(ftol > 0.0 && ftol < 1.0) {
+            return Err(Error::msg(format!("Levenberg-Marquardt: ftol must be in (0, 1), got {ftol}")));
+        }
+        self.ftol = ftol;
+        Ok(self)
+    }
+    /// Relative step size below which the fit has converged, in (0, 1).
+    pub fn with_xtol(mut self, xtol: f64) -> Result<Self, Error> {
+        if !(xtol > 0.0 && xtol < 1.0) {
+            return Err(Error::msg(format!("Levenberg-Marquardt: xtol must be in (0, 1), got {xtol}")));
+        }
+        self.xtol = xtol;
+        Ok(self)
+    }
+    /// Initial damping relative to the largest diagonal element of J'J, positive.
+    pub fn with_lambda(mut self, lambda: f64) -> Result<Self, Error> {
+        if !(lambda > 0.0 && lambda.is_finite()) {
+            return Err(Error::msg(format!("Levenberg-Marquardt: lambda must be positive, got {lambda}")));
+        }
+        self.lambda = lambda;
+        Ok(self)
+    }
+}
+
+fn half_sq(r: &DVector<f64>) -> f64 {
+    0.5 * r.norm_squared()
+}
+
+impl<O> Solver<O, St> for LevenbergMarquardt
+where
+    O: Operator<Param = DVector<f64>, Output = DVector<f64>>
+        + Jacobian<Param = DVector<f64>, Jacobian = DMatrix<f64>>,
+{
+    fn name(&self) -> &str {
+        "Levenberg-Marquardt"
+    }
+
+    fn init(&mut self, problem: &mut Problem<O>, mut state: St) -> Result<(St, Option<KV>), Error> {
+        let p = state
+            .take_param()
+            .ok_or_else(|| Error::msg("Levenberg-Marquardt needs an initial parameter vector"))?;
+        let r = problem.apply(&p)?;
+        let cost = half_sq(&r);
+        if !cost.is_finite() {
+            return Err(Error::msg(
+                "Levenberg-Marquardt: the residuals at the initial parameters are not finite",
+            ));
+        }
+        Ok((state.param(p).residuals(r).cost(cost), None))
+    }
+
+    fn next_iter(&mut self, problem: &mut Problem<O>, state: St) -> Result<(St, Option<KV>), Error> {
+        let p = state.get_param().ok_or_else(|| Error::msg("Levenberg-Marquardt: no parameters"))?.clone();
+        let r = state.get_residuals().ok_or_else(|| Error::msg("Levenberg-Marquardt: no residuals"))?.clone();
+        let cost = state.get_cost();
+        let j = problem.jacobian(&p)?;
+        let jtj = j.tr_mul(&j);
+        let g = j.tr_mul(&r);
+        let diag: DVector<f64> = jtj.diagonal().map(|d| d.max(1e-300));
+        if state.get_iter() == 0 {
+            self.lambda *= diag.max();
+        }
+        // Scaled gradient test: J'r small against the curvature of each parameter.
+        let gscaled = g.iter().zip(diag.iter()).map(|(gi, di)| gi.abs() / di.sqrt()).fold(0.0, f64::max);
+        if gscaled <= self.gtol * (2.0 * cost).sqrt().max(f64::MIN_POSITIVE) {
+            self.converged = Some("gradient");
+            return Ok((state, None));
+        }
+        for _ in 0..40 {
+            let mut a = jtj.clone();
+            for i in 0..a.nrows() {
+                a[(i, i)] += self.lambda * diag[i];
+            }
+            let Some(chol) = a.cholesky() else {
+                self.lambda *= self.nu;
+                self.nu *= 2.0;
+                continue;
+            };
+            let h = chol.solve(&(-&g));
+            if h.norm() <= self.xtol * (p.norm() + self.xtol) {
+                self.converged = Some("step");
+                return Ok((state, None));
+            }
+            let p_new = &p + &h;
+            let r_new = problem.apply(&p_new)?;
+            let cost_new = half_sq(&r_new);
+            // Predicted decrease of the linear model: h'(lambda D h - g) / 2.
+            let predicted = 0.5 * h.dot(&(h.component_mul(&diag) * self.lambda - &g));
+            let rho = if predicted > 0.0 { (cost - cost_new) / predicted } else { -1.0 };
+            if cost_new.is_finite() && rho > 0.0 {
+                self.lambda *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
+                self.nu = 2.0;
+                if (cost - cost_new) <= self.ftol * cost {
+                    self.converged = Some("cost");
+                }
+                return Ok((state.param(p_new).residuals(r_new).cost(cost_new), None));
+            }
+            self.lambda *= self.nu;
+            self.nu *= 2.0;
+        }
+        self.converged = Some("no decrease");
+        Ok((state, None))
+    }
+
+    fn terminate(&mut self, _state: &St) -> TerminationStatus {
+        match self.converged {
+            Some("no decrease") => TerminationStatus::Terminated(TerminationReason::SolverExit(
+                "no step decreases the cost (a local minimum or a noisy cost)".into(),
+            )),
+            Some(_) => TerminationStatus::Terminated(TerminationReason::SolverConverged),
+            None => TerminationStatus::NotTerminated,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use argmin::core::Executor;
+
+    /// The Rosenbrock function as residuals (10 (y - x^2), 1 - x): minimum (1, 1); plain
+    /// Gauss-Newton with unit steps wanders from (-1.2, 1).
+    struct Rosenbrock;
+    impl Operator for Rosenbrock {
+        type Param = DVector<f64>;
+        type Output = DVector<f64>;
+        fn apply(&self, p: &DVector<f64>) -> Result<DVector<f64>, Error> {
+            Ok(DVector::from_vec(vec![10.0 * (p[1] - p[0] * p[0]), 1.0 - p[0]]))
+        }
+    }
+    impl Jacobian for Rosenbrock {
+        type Param = DVector<f64>;
+        type Jacobian = DMatrix<f64>;
+        fn jacobian(&self, p: &DVector<f64>) -> Result<DMatrix<f64>, Error> {
+            Ok(DMatrix::from_row_slice(2, 2, &[-20.0 * p[0], 10.0, -1.0, 0.0]))
+        }
+    }
+
+    #[test]
+    fn finds_the_rosenbrock_minimum() {
+        let res = Executor::new(Rosenbrock, LevenbergMarquardt::new())
+            .configure(|s| s.param(DVector::from_vec(vec![-1.2, 1.0])).max_iters(200))
+            .run()
+            .unwrap();
+        let p = res.state.best_param.unwrap();
+        assert!((p[0] - 1.0).abs() < 1e-9 && (p[1] - 1.0).abs() < 1e-9, "{p}");
+    }
+
+    #[test]
+    fn settings_are_checked() {
+        assert!(LevenbergMarquardt::new().with_ftol(0.0).is_err());
+        assert!(LevenbergMarquardt::new().with_lambda(-1.0).is_err());
+    }
+}

@@ -1,0 +1,419 @@
+//! Rig files and recordings (MODEL.md §4).
+//!
+//! A rig file describes one rig once for all its recordings: its kind, the constants
+//! that are known, how the CSV columns map to signals (scale and offset, volts to metres
+//! or radians), the belt velocity of each recording, and the signal-processing settings
+//! (all optional: cutoff from the recording's noise floor, derivative window from the
+//! cutoff).
+
+use super::tomlfile::{self, check_belt_rig, Checks, ANY, POSITIVE};
+use super::Table;
+use crate::error::{Error, InputError, Result};
+use crate::model::BeltRig;
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// One signal: `value = scale * column + offset`.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Channel {
+    pub column: String,
+    #[serde(default = "one")]
+    pub scale: f64,
+    #[serde(default)]
+    pub offset: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+fn channel(name: &str) -> Channel {
+    Channel { column: name.into(), scale: 1.0, offset: 0.0 }
+}
+
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Channels {
+    #[serde(default = "default_t")]
+    pub t: Channel,
+    #[serde(default = "default_x")]
+    pub x: Channel,
+    #[serde(default = "default_phi")]
+    pub phi: Channel,
+}
+
+fn default_t() -> Channel {
+    channel("t")
+}
+fn default_x() -> Channel {
+    channel("x")
+}
+fn default_phi() -> Channel {
+    channel("phi")
+}
+
+impl Default for Channels {
+    fn default() -> Self {
+        Channels { t: default_t(), x: default_x(), phi: default_phi() }
+    }
+}
+
+/// Per-recording settings, keyed by the recording's file name.
+#[derive(Clone, Debug, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RecordingSpec {
+    /// Belt velocity [m/s] during this recording.
+    pub v_b: Option<f64>,
+}
+
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sampling {
+    /// Largest allowed deviation of a time step from the mean step, relative.
+    #[serde(default = "default_jitter")]
+    pub jitter: f64,
+    /// Resample a non-uniform recording onto a uniform grid (linear) instead of refusing it.
+    #[serde(default)]
+    pub resample: bool,
+}
+
+fn default_jitter() -> f64 {
+    0.01
+}
+
+impl Default for Sampling {
+    fn default() -> Self {
+        Sampling { jitter: default_jitter(), resample: false }
+    }
+}
+
+/// The zero-phase elliptic low-pass (the paper's filter).
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FilterSpec {
+    /// Cutoff [Hz]; absent: from the noise floor of each recording's spectrum.
+    pub cutoff: Option<f64>,
+    #[serde(default = "default_order")]
+    pub order: usize,
+    /// Passband ripple [dB].
+    #[serde(default = "default_rp")]
+    pub rp: f64,
+    /// Stopband attenuation [dB].
+    #[serde(default = "default_rs")]
+    pub rs: f64,
+}
+
+fn default_order() -> usize {
+    4
+}
+fn default_rp() -> f64 {
+    0.1
+}
+fn default_rs() -> f64 {
+    60.0
+}
+
+impl Default for FilterSpec {
+    fn default() -> Self {
+        FilterSpec { cutoff: None, order: default_order(), rp: default_rp(), rs: default_rs() }
+    }
+}
+
+/// How derivatives are taken.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DerivativeSpec {
+    /// `savgol` (Savitzky-Golay) or `real` (the paper's differentiator with a lag).
+    #[serde(default = "default_method")]
+    pub method: String,
+    /// Savitzky-Golay window [s]; absent: matched to the cutoff.
+    pub window: Option<f64>,
+    #[serde(default = "default_polyorder")]
+    pub polyorder: usize,
+}
+
+fn default_method() -> String {
+    "savgol".into()
+}
+fn default_polyorder() -> usize {
+    4
+}
+
+impl Default for DerivativeSpec {
+    fn default() -> Self {
+        DerivativeSpec { method: default_method(), window: None, polyorder: default_polyorder() }
+    }
+}
+
+#[derive(Clone, Debug, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Belt {
+    /// Belt velocity [m/s] of every recording without its own.
+    pub v_b: Option<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RigFileText {
+    #[serde(rename = "kind")]
+    _kind: String,
+    rig: BeltRig,
+    #[serde(default)]
+    channels: Channels,
+    #[serde(default)]
+    belt: Belt,
+    #[serde(default)]
+    recordings: BTreeMap<String, RecordingSpec>,
+    #[serde(default)]
+    sampling: Sampling,
+    #[serde(default)]
+    filter: FilterSpec,
+    #[serde(default)]
+    derivative: DerivativeSpec,
+}
+
+/// A checked rig file.
+#[derive(Clone, Debug)]
+pub struct RigFile {
+    pub file: String,
+    pub rig: BeltRig,
+    pub channels: Channels,
+    pub belt: Belt,
+    pub recordings: BTreeMap<String, RecordingSpec>,
+    pub sampling: Sampling,
+    pub filter: FilterSpec,
+    pub derivative: DerivativeSpec,
+    text: String,
+}
+
+pub fn read_rig(path: &Path) -> Result<RigFile> {
+    let text =
+        std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+    Ok(parse_rig(&text, &path.display().to_string())?)
+}
+
+pub fn parse_rig(text: &str, file: &str) -> std::result::Result<RigFile, InputError> {
+    let table: toml::Table = tomlfile::parse(text, file)?;
+    match table.get("kind").and_then(|k| k.as_str()) {
+        Some("belt") => {}
+        Some(other) => {
+            return Err(tomlfile::at_key(
+                text,
+                file,
+                "kind",
+                format!("rig kind `{other}` is not supported here: expected `belt`"),
+            ))
+        }
+        None => {
+            return Err(InputError {
+                file: file.into(),
+                line: None,
+                field: Some("kind".into()),
+                message: "missing: say `kind = \"belt\"`".into(),
+            })
+        }
+    }
+    let f: RigFileText = tomlfile::parse(text, file).map_err(|mut e| {
+        if e.message.starts_with("missing field") {
+            e.message.push_str(
+                " (a rig file gives every constant of the rig: frictionid identifies the friction, not the rig)",
+            );
+        }
+        e
+    })?;
+    let mut c = Checks::default();
+    check_belt_rig(&mut c, &f.rig);
+    for (name, ch) in [("t", &f.channels.t), ("x", &f.channels.x), ("phi", &f.channels.phi)] {
+        c.add(&format!("channels.{name}.scale"), ch.scale, (|v| v != 0.0, "must not be zero"));
+        c.add(&format!("channels.{name}.offset"), ch.offset, ANY);
+    }
+    if let Some(v) = f.belt.v_b {
+        c.add("belt.v_b", v, (|v| v != 0.0, "must not be zero: a belt at rest drives no stick-slip"));
+    }
+    for (k, r) in &f.recordings {
+        if let Some(v) = r.v_b {
+            c.add(
+                &format!("recordings.{k}.v_b"),
+                v,
+                (|v| v != 0.0, "must not be zero: a belt at rest drives no stick-slip"),
+            );
+        }
+    }
+    c.add("sampling.jitter", f.sampling.jitter, (|v| v > 0.0 && v < 0.5, "must be in (0, 0.5)"));
+    if let Some(fc) = f.filter.cutoff {
+        c.add("filter.cutoff", fc, POSITIVE);
+    }
+    c.add("filter.order", f.filter.order as f64, (|v| (1.0..=12.0).contains(&v), "must be from 1 to 12"));
+    c.add("filter.rp", f.filter.rp, POSITIVE);
+    c.add("filter.rs", f.filter.rs, POSITIVE);
+    if let Some(w) = f.derivative.window {
+        c.add("derivative.window", w, POSITIVE);
+    }
+    c.add(
+        "derivative.polyorder",
+        f.derivative.polyorder as f64,
+        (|v| (2.0..=8.0).contains(&v), "must be from 2 to 8"),
+    );
+    c.add("filter.rs", f.filter.rs - f.filter.rp, (|v| v > 0.0, "must exceed the passband ripple rp"));
+    if let Some(v) = c.first_violation() {
+        return Err(tomlfile::at_key(text, file, &v.path, v.message));
+    }
+    if !["savgol", "real"].contains(&f.derivative.method.as_str()) {
+        return Err(tomlfile::at_key(
+            text,
+            file,
+            "derivative.method",
+            format!("unknown method `{}`: expected `savgol` or `real`", f.derivative.method),
+        ));
+    }
+    Ok(RigFile {
+        file: file.into(),
+        rig: f.rig,
+        channels: f.channels,
+        belt: f.belt,
+        recordings: f.recordings,
+        sampling: f.sampling,
+        filter: f.filter,
+        derivative: f.derivative,
+        text: text.into(),
+    })
+}
+
+/// A loaded recording of the belt rig, uniformly sampled, in SI units.
+#[derive(Clone, Debug)]
+pub struct Recording {
+    /// File stem, used in reports.
+    pub name: String,
+    pub file: String,
+    pub t0: f64,
+    pub dt: f64,
+    pub x: Vec<f64>,
+    pub phi: Vec<f64>,
+    pub v_b: f64,
+}
+
+impl Recording {
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+    pub fn time(&self, i: usize) -> f64 {
+        self.t0 + i as f64 * self.dt
+    }
+}
+
+impl RigFile {
+    /// The belt velocity of the recording at `path`: its own entry, else `[belt]`.
+    fn v_b(&self, path: &Path) -> std::result::Result<f64, InputError> {
+        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        self.recordings.get(&name).and_then(|r| r.v_b).or(self.belt.v_b).ok_or_else(|| InputError {
+            file: self.file.clone(),
+            line: None,
+            field: Some(format!("recordings.\"{name}\".v_b")),
+            message: format!(
+                "no belt velocity for {}: add `[recordings.\"{name}\"]` with `v_b = ...`, or `v_b` under `[belt]`",
+                path.display()
+            ),
+        })
+    }
+
+    /// Warn about recording entries that name no given file (a typo loses a belt speed).
+    pub fn unused_entries(&self, inputs: &[&Path]) -> Vec<String> {
+        let names: Vec<String> =
+            inputs.iter().filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned())).collect();
+        self.recordings
+            .keys()
+            .filter(|k| !names.contains(k))
+            .map(|k| {
+                let line = tomlfile::line_of(&self.text, &["recordings", k]);
+                format!(
+                    "{}: line {}: `recordings.{k}` names no recording given",
+                    self.file,
+                    line.unwrap_or(0)
+                )
+            })
+            .collect()
+    }
+}
+
+/// Load a recording with the rig file's channel mapping and sampling rules.
+pub fn load_recording(path: &Path, rig: &RigFile) -> Result<Recording> {
+    let table = super::read_table(path)?;
+    let v_b = rig.v_b(path)?;
+    let ch = &rig.channels;
+    let col = |c: &Channel| -> std::result::Result<Vec<f64>, InputError> {
+        Ok(table.column(&c.column)?.iter().map(|v| c.scale * v + c.offset).collect())
+    };
+    let (t, x, phi) = (col(&ch.t)?, col(&ch.x)?, col(&ch.phi)?);
+    let (t0, dt, t) = check_time(&table, &ch.t.column, &t, &rig.sampling)?;
+    let (x, phi) = match t {
+        None => (x, phi),
+        Some(t) => (resample(&t, &x, t0, dt), resample(&t, &phi, t0, dt)),
+    };
+    let name =
+        path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "recording".into());
+    Ok(Recording { name, file: table.file.clone(), t0, dt, x, phi, v_b })
+}
+
+/// Time must increase strictly and be uniform within the jitter allowed; returns the
+/// grid and, when resampling was asked for and needed, the original times.
+fn check_time(
+    table: &Table,
+    column: &str,
+    t: &[f64],
+    s: &Sampling,
+) -> std::result::Result<(f64, f64, Option<Vec<f64>>), InputError> {
+    let err = |i: usize, message: String| InputError {
+        file: table.file.clone(),
+        line: Some(table.lines[i]),
+        field: Some(column.to_string()),
+        message,
+    };
+    if t.len() < 3 {
+        return Err(err(t.len() - 1, format!("only {} samples: a recording needs many", t.len())));
+    }
+    for i in 1..t.len() {
+        if !(t[i] > t[i - 1]) {
+            return Err(err(i, format!("time does not increase: {} after {}", t[i], t[i - 1])));
+        }
+    }
+    let dt = (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64;
+    let worst =
+        (1..t.len())
+            .map(|i| ((t[i] - t[i - 1] - dt).abs(), i))
+            .fold((0.0, 0), |a, b| if b.0 > a.0 { b } else { a });
+    if worst.0 > s.jitter * dt {
+        if !s.resample {
+            return Err(err(
+                worst.1,
+                format!(
+                    "sampling is not uniform: a step of {} s where the mean is {dt} s (more than {} % off); \
+                     set `resample = true` under [sampling] to resample linearly",
+                    t[worst.1] - t[worst.1 - 1],
+                    100.0 * s.jitter
+                ),
+            ));
+        }
+        return Ok((t[0], dt, Some(t.to_vec())));
+    }
+    Ok((t[0], dt, None))
+}
+
+/// Linear interpolation of `(t, y)` onto `t0 + k dt`.
+fn resample(t: &[f64], y: &[f64], t0: f64, dt: f64) -> Vec<f64> {
+    let mut out = Vec::with_capacity(t.len());
+    let mut j = 0;
+    for k in 0..t.len() {
+        let tk = t0 + k as f64 * dt;
+        while j + 2 < t.len() && t[j + 1] < tk {
+            j += 1;
+        }
+        let a = ((tk - t[j]) / (t[j + 1] - t[j])).clamp(0.0, 1.0);
+        out.push(y[j] + a * (y[j + 1] - y[j]));
+    }
+    out
+}
