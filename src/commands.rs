@@ -5,25 +5,54 @@ use crate::error::{Error, Result};
 use crate::io;
 use crate::model::{self, Model, ModelFile};
 use crate::report;
+use crate::signal::noise;
 use crate::sim::{self, driven::Drive, Settings};
 use std::path::{Path, PathBuf};
 
-/// Options of `frictionid simulate`.
-#[derive(Clone, Debug, Default)]
+/// Options of `frictionid simulate` (also its command-line arguments).
+#[derive(Clone, Debug, Default, clap::Args)]
 pub struct SimulateOptions {
-    /// A model file, or `None` with `preset`.
+    /// Model file (TOML, MODEL.md §4).
     pub model: Option<PathBuf>,
+    /// Built-in model instead of a file: `paper` (the paper's Fig. 10).
+    #[arg(long)]
     pub preset: Option<String>,
+    /// Length of the run [s] (default: the model's [simulation], else 20).
+    #[arg(long)]
     pub duration: Option<f64>,
+    /// Output samples per second [Hz] (default: the model's, else 1000).
+    #[arg(long)]
     pub rate: Option<f64>,
+    /// Belt velocity [m/s] (overrides the model's `v_b`).
+    #[arg(long = "v-b", allow_hyphen_values = true)]
     pub v_b: Option<f64>,
-    /// Drive force signal for a driven-mass model (CSV with columns `t` and `u`).
+    /// Drive force of a driven-mass model: CSV with columns t [s] and u [N].
+    #[arg(long)]
     pub drive: Option<PathBuf>,
+    /// CSV of the run: t,x,phi then v,w,F,mode (mode = sgn(v_rel), 0 in stick).
+    #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Figure path; defaults to the CSV path with `.png`.
+    /// Figure (PNG) of time histories and phase planes; default: --out with .png.
+    #[arg(long)]
     pub plot: Option<PathBuf>,
+    /// Do not draw the figure.
+    #[arg(long)]
     pub no_plot: bool,
+    /// Relative tolerance of the integrator (default 1e-10).
+    #[arg(long)]
     pub rtol: Option<f64>,
+    /// Gaussian sensor noise added to the written x [m] (a synthetic recording).
+    #[arg(long, default_value_t = 0.0)]
+    pub noise_x: f64,
+    /// Gaussian sensor noise added to the written phi [rad].
+    #[arg(long, default_value_t = 0.0)]
+    pub noise_phi: f64,
+    /// Seed of the noise.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Write only the measured columns t,x,phi (what a rig records).
+    #[arg(long)]
+    pub measured_only: bool,
 }
 
 /// What a simulation produced.
@@ -104,16 +133,24 @@ pub fn simulate(opts: &SimulateOptions, progress: impl FnMut(f64, f64)) -> Resul
             };
             let tr = sim::simulate_belt(m, &run, &settings, |t| progress(t, duration))?;
             if let Some(out) = &opts.out {
+                // Sensor noise on the measured channels only, from independent streams.
+                let n = tr.t.len();
+                let (nx, np) = (noise::gaussian(n, 2 * opts.seed + 1), noise::gaussian(n, 2 * opts.seed + 2));
+                let x: Vec<f64> = (0..n).map(|i| tr.x[i] + opts.noise_x * nx[i]).collect();
+                let phi: Vec<f64> = (0..n).map(|i| tr.phi[i] + opts.noise_phi * np[i]).collect();
+                // A recording carries the resolution of its sensors, not of a double.
+                let meas = |v: f64| if opts.measured_only { format!("{v:.10e}") } else { io::num(v) };
                 let cols: [(&str, &dyn Fn(usize) -> String); 7] = [
                     ("t", &|i| io::num(tr.t[i])),
-                    ("x", &|i| io::num(tr.x[i])),
-                    ("phi", &|i| io::num(tr.phi[i])),
+                    ("x", &|i| meas(x[i])),
+                    ("phi", &|i| meas(phi[i])),
                     ("v", &|i| io::num(tr.v[i])),
                     ("w", &|i| io::num(tr.w[i])),
                     ("F", &|i| io::num(tr.f[i])),
                     ("mode", &|i| tr.mode[i].to_string()),
                 ];
-                io::write_atomic(out, io::csv_text(&cols, tr.t.len()).as_bytes())?;
+                let cols = if opts.measured_only { &cols[..3] } else { &cols[..] };
+                io::write_atomic(out, io::csv_text(cols, n).as_bytes())?;
                 written.push(out.clone());
             }
             if let Some(p) = &plot_path {
@@ -164,57 +201,7 @@ pub fn simulate(opts: &SimulateOptions, progress: impl FnMut(f64, f64)) -> Resul
                 written.push(out.clone());
             }
             if let Some(p) = &plot_path {
-                let panels = vec![
-                    report::Panel {
-                        title: "position".into(),
-                        x_label: "t [s]",
-                        y_label: "q [m]",
-                        series: vec![report::Series {
-                            x: &tr.t,
-                            y: &tr.q,
-                            color: report::SIMULATED,
-                            label: "q",
-                        }],
-                        monotone_x: true,
-                    },
-                    report::Panel {
-                        title: "drive force".into(),
-                        x_label: "t [s]",
-                        y_label: "u [N]",
-                        series: vec![report::Series {
-                            x: &tr.t,
-                            y: &tr.u,
-                            color: report::SIMULATED,
-                            label: "u",
-                        }],
-                        monotone_x: true,
-                    },
-                    report::Panel {
-                        title: "phase plane".into(),
-                        x_label: "q [m]",
-                        y_label: "q' [m/s]",
-                        series: vec![report::Series {
-                            x: &tr.q,
-                            y: &tr.qd,
-                            color: report::SIMULATED,
-                            label: "q'",
-                        }],
-                        monotone_x: false,
-                    },
-                    report::Panel {
-                        title: "friction".into(),
-                        x_label: "q' [m/s]",
-                        y_label: "F_f [N]",
-                        series: vec![report::Series {
-                            x: &tr.qd,
-                            y: &tr.f,
-                            color: report::SIMULATED,
-                            label: "F",
-                        }],
-                        monotone_x: false,
-                    },
-                ];
-                report::draw_panels(p, 2, 2, "driven-mass run", &panels)?;
+                report::driven_run_figure(p, &tr)?;
                 written.push(p.clone());
             }
             Ok(SimulateSummary {
@@ -261,4 +248,50 @@ pub fn read_drive(path: &Path) -> Result<Drive> {
         }
     }
     Ok(Drive::Samples { t0: t[0], dt, u: u.to_vec() })
+}
+
+/// Options of `frictionid identify` (also its command-line arguments).
+#[derive(Clone, Debug, clap::Args)]
+pub struct IdentifyOptions {
+    /// Recordings of one rig (CSV, MODEL.md §4); several fit jointly into one model.
+    #[arg(required = true)]
+    pub recordings: Vec<PathBuf>,
+    /// The rig file (TOML): constants, channels, belt velocity per recording.
+    #[arg(long)]
+    pub rig: PathBuf,
+    /// Report folder: model.toml, summary.json, report.md and the figures.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// `output-error` (default): refine through the simulator; `equation-error`: stop
+    /// after the fit to the reconstructed force.
+    #[arg(long, value_enum, default_value = "output-error")]
+    pub method: MethodArg,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum MethodArg {
+    EquationError,
+    OutputError,
+}
+
+/// Run `identify` and write its report.
+pub fn identify(
+    opts: &IdentifyOptions,
+    progress: &mut dyn FnMut(&str),
+) -> Result<crate::report::identify::Written> {
+    let mut inputs: Vec<&Path> = opts.recordings.iter().map(|p| p.as_path()).collect();
+    inputs.push(&opts.rig);
+    for name in crate::report::identify::FILES {
+        io::check_not_input(&opts.out.join(name), &inputs)?;
+    }
+    let stage = match opts.method {
+        MethodArg::EquationError => crate::identify::Stage::EquationError,
+        MethodArg::OutputError => crate::identify::Stage::OutputError,
+    };
+    let id = crate::identify::identify(
+        &crate::identify::Options { recordings: opts.recordings.clone(), rig: opts.rig.clone(), stage },
+        progress,
+    )?;
+    progress("writing the report");
+    crate::report::identify::write(&opts.out, &id)
 }

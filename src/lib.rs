@@ -14,6 +14,7 @@ pub mod identify;
 pub mod io;
 pub mod model;
 pub mod report;
+pub mod signal;
 pub mod sim;
 
 pub use error::{Error, InputError, Result, SimError};

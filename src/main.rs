@@ -1,9 +1,8 @@
 //! The `frictionid` command line: parse arguments, call the library, print, exit.
 
 use clap::{Parser, Subcommand};
-use frictionid::commands::{self, SimulateOptions};
+use frictionid::commands::{self, IdentifyOptions, SimulateOptions};
 use std::io::IsTerminal;
-use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -20,45 +19,16 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Simulate a model file (or a built-in preset) with exact stick-slip switching.
-    Simulate {
-        /// Model file (TOML, MODEL.md §4).
-        model: Option<PathBuf>,
-        /// Built-in model instead of a file: `paper` (the paper's Fig. 10).
-        #[arg(long)]
-        preset: Option<String>,
-        /// Length of the run [s] (default: the model's [simulation], else 20).
-        #[arg(long)]
-        duration: Option<f64>,
-        /// Output samples per second [Hz] (default: the model's, else 1000).
-        #[arg(long)]
-        rate: Option<f64>,
-        /// Belt velocity [m/s] (overrides the model's `v_b`).
-        #[arg(long = "v-b", allow_hyphen_values = true)]
-        v_b: Option<f64>,
-        /// Drive force of a driven-mass model: CSV with columns t [s] and u [N].
-        #[arg(long)]
-        drive: Option<PathBuf>,
-        /// CSV of the run: t,x,phi then v,w,F,mode (mode = sgn(v_rel), 0 in stick).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Figure (PNG) of time histories and phase planes; default: --out with .png.
-        #[arg(long)]
-        plot: Option<PathBuf>,
-        /// Do not draw the figure.
-        #[arg(long)]
-        no_plot: bool,
-        /// Relative tolerance of the integrator (default 1e-10).
-        #[arg(long)]
-        rtol: Option<f64>,
-    },
+    Simulate(SimulateOptions),
+    /// Identify a friction model from recordings of one rig, validate it by simulation,
+    /// and write a report.
+    Identify(IdentifyOptions),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Simulate { model, preset, duration, rate, v_b, drive, out, plot, no_plot, rtol } => {
-            let opts =
-                SimulateOptions { model, preset, duration, rate, v_b, drive, out, plot, no_plot, rtol };
+        Command::Simulate(opts) => {
             let bar = progress_bar();
             let r = commands::simulate(&opts, |t, total| {
                 if let Some(b) = &bar {
@@ -79,6 +49,43 @@ fn main() -> ExitCode {
                 }
             })
         }
+        Command::Identify(opts) => {
+            let bar = spinner();
+            let r = commands::identify(&opts, &mut |stage| {
+                if let Some(b) = &bar {
+                    b.set_message(stage.to_string());
+                } else {
+                    eprintln!("{stage}");
+                }
+            });
+            if let Some(b) = bar {
+                b.finish_and_clear();
+            }
+            r.map(|w| {
+                let s = &w.summary;
+                println!("stage: {}", s["stage"].as_str().unwrap_or(""));
+                if let Some(p) = s["base"]["params"].as_object() {
+                    for (k, v) in p {
+                        let se = s["base"]["stderr"][k]
+                            .as_f64()
+                            .map_or("not identified".to_string(), |e| format!("± {e:.3e}"));
+                        println!("  {k:>7} = {:.6} {se}", v.as_f64().unwrap_or(f64::NAN));
+                    }
+                }
+                println!(
+                    "short-horizon NRMSE x {:.4}, v {:.4}; friction RMSE {:.4} N",
+                    s["base"]["nrmse_x"].as_f64().unwrap_or(f64::NAN),
+                    s["base"]["nrmse_v"].as_f64().unwrap_or(f64::NAN),
+                    s["base"]["friction_rmse"].as_f64().unwrap_or(f64::NAN)
+                );
+                for warn in s["warnings"].as_array().into_iter().flatten() {
+                    println!("warning: {}", warn.as_str().unwrap_or(""));
+                }
+                for f in &w.files {
+                    println!("wrote {}", f.display());
+                }
+            })
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -90,6 +97,16 @@ fn main() -> ExitCode {
             })
         }
     }
+}
+
+/// A spinner naming the stage, on a terminal only.
+fn spinner() -> Option<indicatif::ProgressBar> {
+    if !std::io::stderr().is_terminal() {
+        return None;
+    }
+    let b = indicatif::ProgressBar::new_spinner();
+    b.enable_steady_tick(std::time::Duration::from_millis(120));
+    Some(b)
 }
 
 /// A progress bar on a terminal only, so logs and pipes stay clean.

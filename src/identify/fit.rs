@@ -199,42 +199,51 @@ pub fn fit(obs: &[Obs], prior: &Params) -> Result<Fit, String> {
     let chi2 = r.norm_squared() / dof;
     let rmse =
         (obs.iter().map(|o| (o.f - predict(&params, o)).powi(2)).sum::<f64>() / obs.len() as f64).sqrt();
+    let (stderr, identified) = uncertainty(&j, chi2, &free, &params, &mut warnings);
+    Ok(Fit { params, stderr, identified, warnings, rmse, chi2, iterations, n_obs: obs.len() })
+}
+
+/// Standard errors from the Jacobian `j` of the scaled residuals in the logarithms of
+/// the `free` parameters (`cov = chi2 (J'J)^-1`), and warnings for what the data cannot
+/// tell: a large relative error, or t1 and t2 that the data do not separate.
+pub fn uncertainty(
+    j: &DMatrix<f64>,
+    chi2: f64,
+    free: &[usize],
+    params: &Params,
+    warnings: &mut Vec<String>,
+) -> (Params, [bool; 9]) {
     let mut stderr = [f64::NAN; 9];
     let mut identified = [false; 9];
-    let jtj = j.tr_mul(&j);
-    match jtj.clone().try_inverse() {
-        Some(cov) => {
-            for (k, &i) in free.iter().enumerate() {
-                let se_z = (chi2 * cov[(k, k)]).sqrt();
-                stderr[i] = params[i] * se_z;
-                identified[i] = se_z.is_finite();
-                if se_z > 0.5 {
-                    warnings.push(format!(
-                        "{} is poorly identified: standard error {:.0} % of its value",
-                        NAMES[i],
-                        100.0 * stderr[i] / params[i]
-                    ));
-                }
-            }
-            if neg {
-                let (k1, k2) = (free.iter().position(|&i| i == T1), free.iter().position(|&i| i == T2));
-                if let (Some(k1), Some(k2)) = (k1, k2) {
-                    let corr = cov[(k1, k2)] / (cov[(k1, k1)] * cov[(k2, k2)]).sqrt();
-                    let sep = (z[k1] - z[k2]).abs();
-                    let se = (chi2 * (cov[(k1, k1)] + cov[(k2, k2)] - 2.0 * cov[(k1, k2)])).sqrt();
-                    if sep < 2.0 * se || corr.abs() > 0.995 {
-                        warnings.push(format!(
-                            "t1 and t2 are not separated by the data (ln t2/t1 = {sep:.3} against a standard error of {se:.3}, \
-                             correlation {corr:.3}): the two exponentials act as one"
-                        ));
-                    }
-                }
-            }
+    let Some(cov) = j.tr_mul(j).try_inverse() else {
+        warnings.push("the Jacobian is singular: no standard errors (parameters not identifiable)".into());
+        return (stderr, identified);
+    };
+    for (k, &i) in free.iter().enumerate() {
+        let se_z = (chi2 * cov[(k, k)]).sqrt();
+        stderr[i] = params[i] * se_z;
+        identified[i] = se_z.is_finite();
+        if se_z > 0.5 {
+            warnings.push(format!(
+                "{} is poorly identified: standard error {:.0} % of its value",
+                NAMES[i],
+                100.0 * se_z
+            ));
         }
-        None => warnings
-            .push("the fit's Jacobian is singular: no standard errors (parameters not identifiable)".into()),
     }
-    Ok(Fit { params, stderr, identified, warnings, rmse, chi2, iterations, n_obs: obs.len() })
+    let (k1, k2) = (free.iter().position(|&i| i == T1), free.iter().position(|&i| i == T2));
+    if let (Some(k1), Some(k2)) = (k1, k2) {
+        let corr = cov[(k1, k2)] / (cov[(k1, k1)] * cov[(k2, k2)]).sqrt();
+        let sep = (params[T1].ln() - params[T2].ln()).abs();
+        let se = (chi2 * (cov[(k1, k1)] + cov[(k2, k2)] - 2.0 * cov[(k1, k2)])).sqrt();
+        if sep < 2.0 * se || corr.abs() > 0.995 {
+            warnings.push(format!(
+                "t1 and t2 are not separated by the data (ln t2/t1 = {sep:.3} against a standard error of {se:.3}, \
+                 correlation {corr:.3}): the two exponentials act as one"
+            ));
+        }
+    }
+    (stderr, identified)
 }
 
 /// A start from variable projection over (t1, t2, vmax_p), on at most a few thousand

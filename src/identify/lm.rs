@@ -88,7 +88,7 @@ impl LevenbergMarquardt {
         self.xtol = xtol;
         Ok(self)
     }
-    /// Initial damping relative to the largest diagonal element of J'J, positive.
+    /// Initial damping, relative to the diagonal of J'J (Marquardt's scaling), positive.
     pub fn with_lambda(mut self, lambda: f64) -> Result<Self, Error> {
         if !(lambda > 0.0 && lambda.is_finite()) {
             return Err(Error::msg(format!("Levenberg-Marquardt: lambda must be positive, got {lambda}")));
@@ -133,9 +133,6 @@ where
         let jtj = j.tr_mul(&j);
         let g = j.tr_mul(&r);
         let diag: DVector<f64> = jtj.diagonal().map(|d| d.max(1e-300));
-        if state.get_iter() == 0 {
-            self.lambda *= diag.max();
-        }
         // Scaled gradient test: J'r small against the curvature of each parameter.
         let gscaled = g.iter().zip(diag.iter()).map(|(gi, di)| gi.abs() / di.sqrt()).fold(0.0, f64::max);
         if gscaled <= self.gtol * (2.0 * cost).sqrt().max(f64::MIN_POSITIVE) {

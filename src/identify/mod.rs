@@ -1,4 +1,207 @@
 //! `identify`: from recorded block and angle signals to an identified friction model.
+//!
+//! The stages follow the data: load (`io::rig`), filter and differentiate and
+//! reconstruct the friction force ([`reconstruct`]), fit the branches by equation error
+//! ([`fit`]), refine them through the simulator by output error ([`refine`]), and
+//! validate the result by simulation ([`validate`]).
 
 pub mod fit;
 pub mod lm;
+pub mod reconstruct;
+pub mod refine;
+pub mod validate;
+
+use crate::error::{Error, InputError, Result};
+use crate::io::rig::{self, RigFile};
+use crate::model::{BeltFriction, BeltModel, Effects, Model, ModelFile, SimulationSpec, TMinus, TPlus};
+use crate::sim::Settings;
+use fit::{Fit, Obs, NAMES};
+use reconstruct::Signals;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use validate::Validation;
+
+/// Which stage produces the exported numbers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Stage {
+    /// The fit to the reconstructed friction force only.
+    EquationError,
+    /// That fit refined through the simulator against the measured x and phi.
+    OutputError,
+}
+
+#[derive(Clone, Debug)]
+pub struct Options {
+    pub recordings: Vec<PathBuf>,
+    pub rig: PathBuf,
+    pub stage: Stage,
+}
+
+/// Everything an identify run found.
+pub struct Identified {
+    pub rig: RigFile,
+    pub signals: Vec<Signals>,
+    pub equation_error: Fit,
+    pub refined: Option<refine::Refined>,
+    /// The exported model (from the last stage run).
+    pub model: ModelFile,
+    pub validations: Vec<Validation>,
+    pub warnings: Vec<String>,
+}
+
+impl Identified {
+    /// The final parameter values and their standard errors.
+    pub fn final_fit(&self) -> &Fit {
+        self.refined.as_ref().map_or(&self.equation_error, |r| &r.fit)
+    }
+}
+
+/// Parameters as a named map, for files and reports.
+pub fn named(p: &fit::Params) -> BTreeMap<String, f64> {
+    NAMES.iter().zip(p).map(|(n, v)| (n.to_string(), *v)).collect()
+}
+
+/// The belt model that a parameter vector describes on `rig`.
+pub fn belt_model(rig: &crate::model::BeltRig, p: &fit::Params) -> BeltModel {
+    BeltModel {
+        rig: rig.clone(),
+        friction: BeltFriction {
+            mu0: p[8],
+            t_plus: TPlus { ts_p: p[0], tmin_p: p[1], vmax_p: p[2] },
+            t_minus: TMinus { tinf_n: p[3], a1: p[4], a2: p[5], t1: p[6], t2: p[7] },
+        },
+        effects: Effects::default(),
+    }
+}
+
+/// Friction observations from a recording: its slip samples and its breakaways.
+pub fn observations(sig: &Signals, rig: &crate::model::BeltRig) -> Vec<Obs> {
+    // The force noise after the chain weights every sample; a noise-free recording
+    // still leaves round-off, so the weight is bounded.
+    let fscale = sig.f.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    let weight = 1.0 / sig.info.sigma_f.max(1e-9 * fscale).max(f64::MIN_POSITIVE);
+    let mut obs: Vec<Obs> = sig
+        .slip_samples()
+        .into_iter()
+        .map(|i| Obs {
+            u: sig.v_rel[i].abs(),
+            sign: sig.v_rel[i].signum(),
+            dn: sig.dn(rig, i),
+            f: sig.f[i],
+            weight,
+        })
+        .collect();
+    obs.extend(sig.breakaways().into_iter().map(|(i, sign)| Obs {
+        u: 0.0,
+        sign,
+        dn: sig.dn(rig, i),
+        f: sig.f[i],
+        weight,
+    }));
+    obs
+}
+
+/// A branch the data never exercise mirrors the other one (flagged as not identified):
+/// static to static, kinetic to kinetic.
+fn mirror_missing(fit: &mut Fit) {
+    let p = &mut fit.params;
+    if !fit.identified[0] && fit.identified[3] {
+        p[0] = p[3] + p[4] + p[5];
+        p[1] = p[3];
+        p[2] = 3.0 * p[7];
+    } else if !fit.identified[3] && fit.identified[0] {
+        let drop = (p[0] - p[1]).max(0.0);
+        p[3] = p[1];
+        p[4] = 0.5 * drop;
+        p[5] = 0.5 * drop;
+        p[6] = p[2] / 10.0;
+        p[7] = p[2];
+    }
+}
+
+/// The settings the validation and refinement simulate with: tight enough that the
+/// simulator's error is far below any sensor's.
+pub fn sim_settings() -> Settings {
+    Settings::new().with_rtol(1e-9).expect("a valid tolerance")
+}
+
+/// Run identify on recordings of one rig.
+pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identified> {
+    let rig = rig::read_rig(&opts.rig)?;
+    let inputs: Vec<&std::path::Path> = opts.recordings.iter().map(|p| p.as_path()).collect();
+    let mut warnings = rig.unused_entries(&inputs);
+    let mut signals = Vec::new();
+    for path in &opts.recordings {
+        progress(&format!("loading {}", path.display()));
+        let rec = rig::load_recording(path, &rig)?;
+        let sig = reconstruct::reconstruct(&rec, &rig)?;
+        if sig.sticks.is_empty() {
+            return Err(Error::Input(InputError {
+                file: rec.file.clone(),
+                line: None,
+                field: None,
+                message: format!(
+                    "no stick phase: the block never moves with the belt (|v_rel| < {:.3e} m/s) for {} samples; \
+                     check the belt velocity ({} m/s) and the channel scales",
+                    sig.info.stick_threshold, sig.info.window, rec.v_b
+                ),
+            }));
+        }
+        if sig.sticks.len() < 3 {
+            return Err(Error::Input(InputError {
+                file: rec.file.clone(),
+                line: None,
+                field: None,
+                message: format!(
+                    "only {} stick phase(s): too short for a stick-slip cycle to be identified",
+                    sig.sticks.len()
+                ),
+            }));
+        }
+        signals.push(sig);
+    }
+    progress("fitting the branches (equation error)");
+    let obs: Vec<Obs> = signals.iter().flat_map(|s| observations(s, &rig.rig)).collect();
+    let mut equation_error = fit::fit(&obs, &[1.0; 9]).map_err(|e| {
+        Error::Input(InputError { file: opts.rig.display().to_string(), line: None, field: None, message: e })
+    })?;
+    mirror_missing(&mut equation_error);
+    let settings = sim_settings();
+    let refined = match opts.stage {
+        Stage::EquationError => None,
+        Stage::OutputError => {
+            progress("refining through the simulator (output error)");
+            let mut r = refine::refine(&rig.rig, &signals, &equation_error, &settings)?;
+            mirror_missing(&mut r.fit);
+            Some(r)
+        }
+    };
+    let last = refined.as_ref().map_or(&equation_error, |r| &r.fit);
+    warnings.extend(last.warnings.iter().cloned());
+    let model = belt_model(&rig.rig, &last.params);
+    progress("validating by simulation");
+    let mut validations = Vec::new();
+    for s in &signals {
+        validations.push(validate::validate(&model, s, &settings)?);
+    }
+    let stderr = NAMES
+        .iter()
+        .zip(last.stderr.iter())
+        .filter(|(_, s)| s.is_finite())
+        .map(|(n, s)| (n.to_string(), *s))
+        .collect();
+    let first = &signals[0];
+    let model = ModelFile {
+        model: Model::Belt(model),
+        stderr,
+        simulation: SimulationSpec {
+            v_b: Some(first.v_b),
+            duration: Some(first.t[first.t.len() - 1] - first.t[0]),
+            rate: Some(1.0 / first.dt),
+            initial: None,
+            drive: None,
+        },
+    };
+    Ok(Identified { rig, signals, equation_error, refined, model, validations, warnings })
+}

@@ -15,19 +15,32 @@ static FONT: Once = Once::new();
 /// Register the shipped font once; plotters built with `ab_glyph` has no system fonts.
 fn register_font() {
     FONT.call_once(|| {
-        let bytes: &'static [u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
+        let bytes: &'static [u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
         if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_err() {
             eprintln!("warning: the shipped font did not load; figures will have no text");
         }
     });
 }
 
-/// One line of a panel.
+pub mod identify;
+
+/// One line (or cloud of points) of a panel.
 pub struct Series<'a> {
     pub x: &'a [f64],
     pub y: &'a [f64],
     pub color: RGBColor,
     pub label: &'a str,
+    /// Draw dots instead of a line (reconstructed samples against a fitted curve).
+    pub points: bool,
+}
+
+impl<'a> Series<'a> {
+    pub fn line(x: &'a [f64], y: &'a [f64], color: RGBColor, label: &'a str) -> Self {
+        Series { x, y, color, label, points: false }
+    }
+    pub fn dots(x: &'a [f64], y: &'a [f64], color: RGBColor, label: &'a str) -> Self {
+        Series { x, y, color, label, points: true }
+    }
 }
 
 /// One panel of a figure; `monotone_x` selects the per-column reduction.
@@ -169,8 +182,13 @@ fn draw_to(
                 decimate_pixels(s.x, s.y, bx, by, (w, h))
             };
             let color = s.color;
-            chart
-                .draw_series(LineSeries::new(pts, color.stroke_width(1)))
+            let drawn = if s.points {
+                let pts = decimate_pixels(s.x, s.y, bx, by, (w, h));
+                chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 1, color.mix(0.5).filled())))
+            } else {
+                chart.draw_series(LineSeries::new(pts, color.stroke_width(1)))
+            };
+            drawn
                 .map_err(|e| e.to_string())?
                 .label(s.label)
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color));
@@ -194,53 +212,52 @@ pub fn belt_run_figure(path: &Path, tr: &BeltTrajectory, v_b: f64, title: &str) 
     let v_rel: Vec<f64> = tr.v.iter().map(|v| v - v_b).collect();
     let t_char = neg(&tr.f);
     let panels = vec![
-        panel(
-            "block displacement",
-            "t [s]",
-            "x [m]",
-            Series { x: &tr.t, y: &tr.x, color: SIMULATED, label: "x" },
-            true,
-        ),
-        panel(
-            "block phase plane",
-            "x [m]",
-            "v [m/s]",
-            Series { x: &tr.x, y: &tr.v, color: SIMULATED, label: "v" },
-            false,
-        ),
-        panel(
-            "block velocity",
-            "t [s]",
-            "v [m/s]",
-            Series { x: &tr.t, y: &tr.v, color: SIMULATED, label: "v" },
-            true,
-        ),
+        panel("block displacement", "t [s]", "x [m]", Series::line(&tr.t, &tr.x, SIMULATED, "x"), true),
+        panel("block phase plane", "x [m]", "v [m/s]", Series::line(&tr.x, &tr.v, SIMULATED, "v"), false),
+        panel("block velocity", "t [s]", "v [m/s]", Series::line(&tr.t, &tr.v, SIMULATED, "v"), true),
         panel(
             "angle-body phase plane",
             "phi [rad]",
             "w [m/s]",
-            Series { x: &tr.phi, y: &tr.w, color: SIMULATED, label: "w" },
+            Series::line(&tr.phi, &tr.w, SIMULATED, "w"),
             false,
         ),
         panel(
             "angle-body rotation",
             "t [s]",
             "phi [rad]",
-            Series { x: &tr.t, y: &tr.phi, color: SIMULATED, label: "phi" },
+            Series::line(&tr.t, &tr.phi, SIMULATED, "phi"),
             true,
         ),
         panel(
             "friction characteristic",
             "v_rel [m/s]",
             "T = -F [N]",
-            Series { x: &v_rel, y: &t_char, color: SIMULATED, label: "T" },
+            Series::line(&v_rel, &t_char, SIMULATED, "T"),
             false,
         ),
     ];
     draw_panels(path, 3, 2, title, &panels)
 }
 
-fn panel<'a>(title: &str, x_label: &'a str, y_label: &'a str, s: Series<'a>, monotone_x: bool) -> Panel<'a> {
+/// The figure of a driven-mass run: position, drive, phase plane, friction.
+pub fn driven_run_figure(path: &Path, tr: &crate::sim::DrivenTrajectory) -> Result<()> {
+    let panels = vec![
+        panel("position", "t [s]", "q [m]", Series::line(&tr.t, &tr.q, SIMULATED, "q"), true),
+        panel("drive force", "t [s]", "u [N]", Series::line(&tr.t, &tr.u, SIMULATED, "u"), true),
+        panel("phase plane", "q [m]", "q' [m/s]", Series::line(&tr.q, &tr.qd, SIMULATED, "q'"), false),
+        panel("friction", "q' [m/s]", "F_f [N]", Series::line(&tr.qd, &tr.f, SIMULATED, "F"), false),
+    ];
+    draw_panels(path, 2, 2, "driven-mass run", &panels)
+}
+
+pub fn panel<'a>(
+    title: &str,
+    x_label: &'a str,
+    y_label: &'a str,
+    s: Series<'a>,
+    monotone_x: bool,
+) -> Panel<'a> {
     Panel { title: title.into(), x_label, y_label, series: vec![s], monotone_x }
 }
 

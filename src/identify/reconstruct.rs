@@ -1,0 +1,254 @@
+//! From a recording to the friction force: filter, differentiate, reconstruct
+//! `F = m x'' + k1 x + k2 (x - y) + c1 (v - w)` (the block equation, MODEL.md §1), and
+//! segment stick from slip.
+
+use crate::error::{Error, InputError, Result};
+use crate::io::rig::{Recording, RigFile};
+use crate::signal::{ellip, iir, realdiff, savgol, spectrum};
+
+/// A recording after filtering and differentiation, with its friction force.
+#[derive(Clone, Debug)]
+pub struct Signals {
+    pub name: String,
+    pub file: String,
+    pub dt: f64,
+    pub t: Vec<f64>,
+    pub v_b: f64,
+    /// Arm of the angle body [m]: y = r phi.
+    pub r: f64,
+    /// Measured (unfiltered) block displacement and angle-body leg displacement.
+    pub x_meas: Vec<f64>,
+    pub y_meas: Vec<f64>,
+    /// Filtered signals and their derivatives.
+    pub x: Vec<f64>,
+    pub v: Vec<f64>,
+    pub a: Vec<f64>,
+    pub y: Vec<f64>,
+    pub w: Vec<f64>,
+    /// Reconstructed friction force and relative velocity.
+    pub f: Vec<f64>,
+    pub v_rel: Vec<f64>,
+    /// Stick phases as sample ranges [start, end).
+    pub sticks: Vec<(usize, usize)>,
+    /// The processing that produced them and the noise it leaves.
+    pub info: Processing,
+}
+
+/// What the signal processing chose and measured, for the report.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Processing {
+    pub cutoff_hz: f64,
+    pub cutoff_from_noise_floor: bool,
+    pub window: usize,
+    pub method: String,
+    /// Sensor noise read from the spectrum's floor.
+    pub sigma_x: f64,
+    pub sigma_y: f64,
+    /// Noise left in the velocity and in the force after the chain.
+    pub sigma_v: f64,
+    pub sigma_f: f64,
+    /// |v_rel| below which the block counts as stuck, on a velocity of its own.
+    pub stick_threshold: f64,
+    pub segmentation_window: usize,
+    /// Samples at each end of a slip phase that the equation-error fit leaves out.
+    pub guard: usize,
+}
+
+fn sig_err(rec: &Recording, what: &str, e: String) -> Error {
+    Error::Input(InputError {
+        file: rec.file.clone(),
+        line: None,
+        field: None,
+        message: format!("{what}: {e}"),
+    })
+}
+
+/// Filter, differentiate and reconstruct one recording.
+pub fn reconstruct(rec: &Recording, rig: &RigFile) -> Result<Signals> {
+    let fs = 1.0 / rec.dt;
+    let r = &rig.rig;
+    let y_meas: Vec<f64> = rec.phi.iter().map(|p| r.r * p).collect();
+    let nf_x = spectrum::noise_floor(&rec.x, fs);
+    let nf_y = spectrum::noise_floor(&y_meas, fs);
+    let (cutoff, from_floor) = match rig.filter.cutoff {
+        Some(fc) => {
+            if fc >= 0.5 * fs {
+                return Err(sig_err(
+                    rec,
+                    "filter.cutoff",
+                    format!("{fc} Hz is not below the Nyquist frequency {} Hz", fs / 2.0),
+                ));
+            }
+            (fc, false)
+        }
+        None => (nf_x.cutoff.max(nf_y.cutoff), true),
+    };
+    let sos = ellip::ellip_sos(rig.filter.order, rig.filter.rp, rig.filter.rs, cutoff / (fs / 2.0))
+        .map_err(|e| sig_err(rec, "elliptic design", e))?;
+    let p = rig.derivative.polyorder;
+    // The low-pass has already taken the noise out: the Savitzky-Golay stencil only
+    // differentiates, so it is short (the segmentation window, at least p + 3).
+    let half = match rig.derivative.window {
+        Some(w) => ((w * fs / 2.0).round() as usize).max(p / 2 + 1),
+        None => segmentation_window(nf_x.sigma, rec.dt, rec.v_b).max(p + 3) / 2,
+    };
+    let window = 2 * half + 1;
+    if rec.len() < 4 * window {
+        return Err(sig_err(
+            rec,
+            "recording",
+            format!("{} samples are too few for a derivative window of {window}", rec.len()),
+        ));
+    }
+    let method = rig.derivative.method.clone();
+    // The chain: zero-phase elliptic low-pass, then the derivative.
+    let chain = |s: &[f64]| -> Result<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+        let f = iir::sosfiltfilt(&sos, s, None).map_err(|e| sig_err(rec, "filter", e))?;
+        let (d1, d2) = if method == "real" {
+            let lag = 1.0 / (2.0 * std::f64::consts::PI * cutoff);
+            let d1 = realdiff::real_derivative(&f, rec.dt, lag).map_err(|e| sig_err(rec, "derivative", e))?;
+            let d2 =
+                realdiff::real_derivative(&d1, rec.dt, lag).map_err(|e| sig_err(rec, "derivative", e))?;
+            (d1, d2)
+        } else {
+            let d = |k| {
+                savgol::savgol_filter(&f, window, p, k, rec.dt).map_err(|e| sig_err(rec, "derivative", e))
+            };
+            (d(1)?, d(2)?)
+        };
+        Ok((f, d1, d2))
+    };
+    let (x, v, a) = chain(&rec.x)?;
+    let (y, w, _) = chain(&y_meas)?;
+    // Noise gains of the chain, measured on unit white noise through the same steps.
+    let probe = crate::signal::noise::gaussian(4096.max(8 * window), 1);
+    let (_, pv, pa) = chain(&probe)?;
+    let gain = |s: &[f64]| {
+        let core = &s[window..s.len() - window];
+        (core.iter().map(|v| v * v).sum::<f64>() / core.len() as f64).sqrt()
+    };
+    let (gv, ga) = (gain(&pv), gain(&pa));
+    let sigma_v = nf_x.sigma * gv;
+    let sigma_f = r.m * nf_x.sigma * ga;
+    let n = rec.len();
+    let t: Vec<f64> = (0..n).map(|i| rec.time(i)).collect();
+    let f: Vec<f64> =
+        (0..n).map(|i| r.m * a[i] + r.k1 * x[i] + r.k2 * (x[i] - y[i]) + r.c1 * (v[i] - w[i])).collect();
+    let v_rel: Vec<f64> = v.iter().map(|v| v - rec.v_b).collect();
+    // Stick and slip are told apart on a velocity of their own: a short quadratic
+    // Savitzky-Golay derivative of the raw displacement, just long enough that its
+    // noise (4 sigma) stays below 2 % of the belt speed. The smoother signals above
+    // would blur the ends of every stick phase over their long window.
+    let seg_window = segmentation_window(nf_x.sigma, rec.dt, rec.v_b);
+    let v_seg =
+        savgol::savgol_filter(&rec.x, seg_window, 2, 1, rec.dt).map_err(|e| sig_err(rec, "derivative", e))?;
+    let w3 = seg_window as f64;
+    let sigma_seg = nf_x.sigma * (12.0 / (w3 * (w3 * w3 - 1.0))).sqrt() / rec.dt;
+    let stick_threshold = (4.0 * sigma_seg).max(1e-3 * rec.v_b.abs());
+    let seg_rel: Vec<f64> = v_seg.iter().map(|v| v - rec.v_b).collect();
+    let sticks = stick_phases(&seg_rel, stick_threshold, seg_window);
+    // The low-pass spreads a transition over about a quarter period of its cutoff.
+    let guard = half + (fs / (4.0 * cutoff)).ceil() as usize;
+    Ok(Signals {
+        name: rec.name.clone(),
+        file: rec.file.clone(),
+        dt: rec.dt,
+        t,
+        v_b: rec.v_b,
+        r: r.r,
+        x_meas: rec.x.clone(),
+        y_meas,
+        x,
+        v,
+        a,
+        y,
+        w,
+        f,
+        v_rel,
+        sticks,
+        info: Processing {
+            cutoff_hz: cutoff,
+            cutoff_from_noise_floor: from_floor,
+            window,
+            method: rig.derivative.method.clone(),
+            sigma_x: nf_x.sigma,
+            sigma_y: nf_y.sigma,
+            sigma_v,
+            sigma_f,
+            stick_threshold,
+            segmentation_window: seg_window,
+            guard,
+        },
+    })
+}
+
+/// The shortest odd window (at least 5, at most 201) whose quadratic Savitzky-Golay
+/// derivative of white noise `sigma` has 4 sigma below 2 % of the belt speed: the
+/// derivative's noise is `sigma sqrt(12 / (W (W^2 - 1))) / dt`.
+pub fn segmentation_window(sigma: f64, dt: f64, v_b: f64) -> usize {
+    let mut w = 5usize;
+    while w < 201 {
+        let wf = w as f64;
+        if 4.0 * sigma * (12.0 / (wf * (wf * wf - 1.0))).sqrt() / dt <= 0.02 * v_b.abs() {
+            break;
+        }
+        w += 2;
+    }
+    w
+}
+
+/// Runs of `|v_rel| < threshold` at least `min_len` long: shorter runs are passages
+/// through zero (a reversal) or noise, not sticking.
+pub fn stick_phases(v_rel: &[f64], threshold: f64, min_len: usize) -> Vec<(usize, usize)> {
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < v_rel.len() {
+        if v_rel[i].abs() < threshold {
+            let s = i;
+            while i < v_rel.len() && v_rel[i].abs() < threshold {
+                i += 1;
+            }
+            if i - s >= min_len {
+                out.push((s, i));
+            }
+        } else {
+            i += 1;
+        }
+    }
+    out
+}
+
+impl Signals {
+    /// Slip samples away from the stick phases by the guard band, with the sign of
+    /// their slip: what the equation-error fit uses.
+    pub fn slip_samples(&self) -> Vec<usize> {
+        let g = self.info.guard;
+        let n = self.f.len();
+        let mut near_stick = vec![false; n];
+        for &(s, e) in &self.sticks {
+            for flag in near_stick.iter_mut().take((e + g).min(n)).skip(s.saturating_sub(g)) {
+                *flag = true;
+            }
+        }
+        let edge = self.info.window;
+        (edge..n.saturating_sub(edge))
+            .filter(|&i| !near_stick[i] && self.v_rel[i].abs() >= self.info.stick_threshold)
+            .collect()
+    }
+
+    /// Breakaways: the last sample of each stick phase that a slip follows, with the
+    /// direction of that slip.
+    pub fn breakaways(&self) -> Vec<(usize, f64)> {
+        let n = self.f.len();
+        self.sticks
+            .iter()
+            .filter(|&&(s, e)| s > 0 && e + 1 < n)
+            .map(|&(_, e)| (e - 1, self.v_rel[(e + self.info.window / 2).min(n - 1)].signum()))
+            .collect()
+    }
+
+    /// Normal-force change `dN = k3 y + c2 w` at sample i.
+    pub fn dn(&self, rig: &crate::model::BeltRig, i: usize) -> f64 {
+        rig.k3 * self.y[i] + rig.c2 * self.w[i]
+    }
+}

@@ -1,0 +1,353 @@
+//! Output-error refinement: the friction parameters fitted to the measured x and phi
+//! through the simulator, with no derivative of the measurement in the cost.
+//!
+//! Multiple shooting over cycles: each segment starts inside a stick phase (the block
+//! moving with the belt), so the simulator itself predicts the breakaway from the static
+//! limits, the slip that follows, and the re-stick. Each segment has its own initial
+//! x, y and w (nuisance parameters: taken from filtered signals they are off by enough
+//! to dominate the cost); the friction parameters are shared.
+//!
+//! The Jacobian is block-sparse (each segment's residuals depend on the shared
+//! parameters and on its own three), which variable projection exploits: for given
+//! shared parameters every segment's nuisance is solved on its own (in parallel), and
+//! the outer Levenberg-Marquardt step uses Kaufman's reduced Jacobian
+//! `(I - J_n J_n^+) J_theta` per segment (L. Kaufman, BIT 15 (1975) 49-57; G. Golub and
+//! V. Pereyra, Inverse Problems 19 (2003) R1-R26). Sensitivities are central differences
+//! of the simulator; since it locates every switching exactly, the switching times move
+//! with the parameters and the differences carry that.
+
+use super::fit::{Fit, Params};
+use super::lm::LevenbergMarquardt;
+use super::reconstruct::Signals;
+use super::{belt_model, sim_settings};
+use crate::error::Result;
+use crate::model::{BeltModel, BeltRig, Initial};
+use crate::sim::{self, BeltRun, Settings};
+use argmin::core::{Error as ArgminError, Executor, Jacobian, Operator, State};
+use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
+use std::sync::Mutex;
+
+/// One shooting segment: from inside a stick phase to just after the next re-stick.
+#[derive(Clone, Debug)]
+struct Segment {
+    t0: f64,
+    dt: f64,
+    v_b: f64,
+    x: Vec<f64>,
+    y: Vec<f64>,
+    sx: f64,
+    sy: f64,
+    /// Initial x, y, w taken from the filtered signals.
+    start: [f64; 3],
+    /// Scales of x, y, w for the finite differences.
+    scale: [f64; 3],
+}
+
+/// What the refinement did.
+#[derive(Clone, Debug)]
+pub struct Refined {
+    pub fit: Fit,
+    pub segments: usize,
+    /// Cost per scored sample (squared residual scaled by the sensor noise): near 1
+    /// when the model explains the measurement down to its noise.
+    pub cost_per_sample_before: f64,
+    pub cost_per_sample: f64,
+    pub samples: usize,
+}
+
+impl Segment {
+    /// Samples `a..=b` of a recording; the initial state is taken at `a`.
+    fn new(s: &Signals, a: usize, b: usize) -> Segment {
+        let xscale = s.x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let yscale = s.y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        // The noise read from the spectrum, never below a round-off floor.
+        let sx = s.info.sigma_x.max(1e-9 * xscale).max(f64::MIN_POSITIVE);
+        let sy = s.info.sigma_y.max(1e-9 * yscale).max(f64::MIN_POSITIVE);
+        Segment {
+            t0: s.t[a],
+            dt: s.dt,
+            v_b: s.v_b,
+            x: s.x_meas[a..=b].to_vec(),
+            y: s.y_meas[a..=b].to_vec(),
+            sx,
+            sy,
+            start: [s.x[a], s.y[a], s.w[a]],
+            scale: [xscale.max(sx), yscale.max(sy), (yscale / s.dt).max(s.v_b.abs())],
+        }
+    }
+}
+
+fn segments(signals: &[Signals]) -> Vec<Segment> {
+    let mut out = Vec::new();
+    for s in signals {
+        let n = s.t.len();
+        for w in s.sticks.windows(2) {
+            let ((s0, e0), (s1, e1)) = (w[0], w[1]);
+            // From the second half of one stick phase to a quarter into the next.
+            let a = s0 + (e0 - s0) / 2;
+            let b = (s1 + (e1 - s1) / 4).min(n - 1);
+            if b > a + 4 {
+                out.push(Segment::new(s, a, b));
+            }
+        }
+    }
+    out
+}
+
+/// The state (x, y, w) at sample `a` of a stuck block that best explains the measured
+/// x and y over samples `a..=b` under `model`: the initial state of a prediction,
+/// estimated from data before the part it predicts.
+pub fn estimate_state(model: &BeltModel, sig: &Signals, a: usize, b: usize, settings: &Settings) -> [f64; 3] {
+    let seg = Segment::new(sig, a, b.max(a + 4).min(sig.t.len() - 1));
+    solve_nuisance(model, &seg, seg.start, settings)
+}
+
+/// Residuals of one segment, scaled by the sensor noise; a simulation that fails gives
+/// large residuals, so that a step into a model that cannot run is refused.
+fn residuals(model: &BeltModel, seg: &Segment, nuis: &[f64; 3], settings: &Settings) -> Vec<f64> {
+    let r = model.rig.r;
+    let run = BeltRun {
+        v_b: seg.v_b,
+        t0: seg.t0,
+        duration: (seg.x.len() - 1) as f64 * seg.dt,
+        rate: Some(1.0 / seg.dt),
+        initial: Initial { x: nuis[0], v: seg.v_b, phi: nuis[1] / r, w: nuis[2] },
+    };
+    let n = seg.x.len();
+    match sim::simulate_belt(model, &run, settings, |_| {}) {
+        Ok(tr) if tr.x.len() >= n => {
+            let mut out = Vec::with_capacity(2 * n);
+            for i in 0..n {
+                out.push((seg.x[i] - tr.x[i]) / seg.sx);
+                out.push((seg.y[i] - r * tr.phi[i]) / seg.sy);
+            }
+            out
+        }
+        _ => {
+            vec![1e6; 2 * n]
+        }
+    }
+}
+
+/// Central differences of the residuals against each of `k` coordinates.
+fn central(k: usize, eval: impl Fn(usize, f64) -> Vec<f64>, steps: &[f64], rows: usize) -> DMatrix<f64> {
+    let mut j = DMatrix::zeros(rows, k);
+    for c in 0..k {
+        let (up, down) = (eval(c, steps[c]), eval(c, -steps[c]));
+        for r in 0..rows {
+            j[(r, c)] = (up[r] - down[r]) / (2.0 * steps[c]);
+        }
+    }
+    j
+}
+
+/// One segment's nuisance problem for given friction parameters.
+struct Nuisance<'a> {
+    model: &'a BeltModel,
+    seg: &'a Segment,
+    settings: &'a Settings,
+}
+
+impl Nuisance<'_> {
+    fn at(&self, p: &DVector<f64>) -> [f64; 3] {
+        [p[0], p[1], p[2]]
+    }
+    fn jac(&self, n: &[f64; 3]) -> DMatrix<f64> {
+        let steps: Vec<f64> = self.seg.scale.iter().map(|s| 1e-6 * s).collect();
+        central(
+            3,
+            |c, h| {
+                let mut m = *n;
+                m[c] += h;
+                residuals(self.model, self.seg, &m, self.settings)
+            },
+            &steps,
+            2 * self.seg.x.len(),
+        )
+    }
+}
+
+impl Operator for Nuisance<'_> {
+    type Param = DVector<f64>;
+    type Output = DVector<f64>;
+    fn apply(&self, p: &DVector<f64>) -> std::result::Result<DVector<f64>, ArgminError> {
+        Ok(DVector::from_vec(residuals(self.model, self.seg, &self.at(p), self.settings)))
+    }
+}
+
+impl Jacobian for Nuisance<'_> {
+    type Param = DVector<f64>;
+    type Jacobian = DMatrix<f64>;
+    fn jacobian(&self, p: &DVector<f64>) -> std::result::Result<DMatrix<f64>, ArgminError> {
+        Ok(self.jac(&self.at(p)))
+    }
+}
+
+fn solve_nuisance(model: &BeltModel, seg: &Segment, from: [f64; 3], settings: &Settings) -> [f64; 3] {
+    let problem = Nuisance { model, seg, settings };
+    let p0 = DVector::from_vec(from.to_vec());
+    let solver = LevenbergMarquardt::new().with_ftol(1e-10).expect("valid");
+    match Executor::new(problem, solver).configure(|s| s.param(p0).max_iters(30)).run() {
+        Ok(res) => res.state.get_best_param().map(|p| [p[0], p[1], p[2]]).unwrap_or(from),
+        Err(_) => from,
+    }
+}
+
+/// The outer problem in the logarithms of the free friction parameters.
+struct Outer<'a> {
+    rig: &'a BeltRig,
+    segs: &'a [Segment],
+    free: Vec<usize>,
+    fixed: Params,
+    settings: Settings,
+    /// The latest nuisance optimum of each segment, to start the next solve from.
+    nuis: Mutex<Vec<[f64; 3]>>,
+}
+
+impl Outer<'_> {
+    fn params(&self, z: &DVector<f64>) -> Params {
+        let mut p = self.fixed;
+        for (k, &i) in self.free.iter().enumerate() {
+            p[i] = z[k].exp();
+        }
+        p
+    }
+
+    /// Solve every segment's nuisance at `z`; returns the model and the optima.
+    fn inner(&self, z: &DVector<f64>) -> (BeltModel, Vec<[f64; 3]>) {
+        let model = belt_model(self.rig, &self.params(z));
+        let starts = self.nuis.lock().map(|v| v.clone()).unwrap_or_default();
+        let opt: Vec<[f64; 3]> = self
+            .segs
+            .par_iter()
+            .zip(starts.par_iter())
+            .map(|(s, n)| solve_nuisance(&model, s, *n, &self.settings))
+            .collect();
+        (model, opt)
+    }
+}
+
+impl Operator for Outer<'_> {
+    type Param = DVector<f64>;
+    type Output = DVector<f64>;
+    fn apply(&self, z: &DVector<f64>) -> std::result::Result<DVector<f64>, ArgminError> {
+        let (model, opt) = self.inner(z);
+        let r: Vec<f64> = self
+            .segs
+            .par_iter()
+            .zip(opt.par_iter())
+            .flat_map_iter(|(s, n)| residuals(&model, s, n, &self.settings))
+            .collect();
+        Ok(DVector::from_vec(r))
+    }
+}
+
+impl Jacobian for Outer<'_> {
+    type Param = DVector<f64>;
+    type Jacobian = DMatrix<f64>;
+    fn jacobian(&self, z: &DVector<f64>) -> std::result::Result<DMatrix<f64>, ArgminError> {
+        let (model, opt) = self.inner(z);
+        if let Ok(mut c) = self.nuis.lock() {
+            *c = opt.clone();
+        }
+        let k = self.free.len();
+        let blocks: Vec<DMatrix<f64>> = self
+            .segs
+            .par_iter()
+            .zip(opt.par_iter())
+            .map(|(seg, n)| {
+                let rows = 2 * seg.x.len();
+                let jt = central(
+                    k,
+                    |c, h| {
+                        let mut zz = z.clone();
+                        zz[c] += h;
+                        residuals(&belt_model(self.rig, &self.params(&zz)), seg, n, &self.settings)
+                    },
+                    &vec![1e-6; k],
+                    rows,
+                );
+                let jn = Nuisance { model: &model, seg, settings: &self.settings }.jac(n);
+                // Kaufman: remove what the segment's own initial state can absorb.
+                match (jn.tr_mul(&jn)).try_inverse() {
+                    Some(inv) => &jt - &jn * (inv * jn.tr_mul(&jt)),
+                    None => jt,
+                }
+            })
+            .collect();
+        let rows: usize = blocks.iter().map(|b| b.nrows()).sum();
+        let mut j = DMatrix::zeros(rows, k);
+        let mut r0 = 0;
+        for b in blocks {
+            j.view_mut((r0, 0), (b.nrows(), k)).copy_from(&b);
+            r0 += b.nrows();
+        }
+        Ok(j)
+    }
+}
+
+/// Refine the equation-error fit through the simulator.
+pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settings) -> Result<Refined> {
+    let segs = segments(signals);
+    let samples: usize = segs.iter().map(|s| s.x.len()).sum();
+    let free: Vec<usize> = (0..9).filter(|&i| start.identified[i]).collect();
+    let settings = settings.clone();
+    let _ = sim_settings;
+    let outer = Outer {
+        rig,
+        segs: &segs,
+        free: free.clone(),
+        fixed: start.params,
+        settings,
+        nuis: Mutex::new(segs.iter().map(|s| s.start).collect()),
+    };
+    let z0 = DVector::from_iterator(free.len(), free.iter().map(|&i| start.params[i].ln()));
+    let r0 = outer.apply(&z0).map_err(|e| crate::Error::Usage(e.to_string()))?;
+    let cost_before = r0.norm_squared() / (2.0 * samples as f64);
+    let res = Executor::new(outer, LevenbergMarquardt::new().with_ftol(1e-8).expect("valid"))
+        .configure(|s| s.param(z0).max_iters(60))
+        .run()
+        .map_err(|e| crate::Error::Usage(format!("the output-error refinement failed: {e}")))?;
+    let iterations = res.state.get_iter();
+    let z = res.state.get_best_param().cloned().unwrap_or_else(|| DVector::zeros(free.len()));
+    let outer = res.problem.problem.expect("the problem comes back");
+    let r = outer.apply(&z).map_err(|e| crate::Error::Usage(e.to_string()))?;
+    let j = outer.jacobian(&z).map_err(|e| crate::Error::Usage(e.to_string()))?;
+    let params = outer.params(&z);
+    let n_par = free.len() + 3 * segs.len();
+    let dof = (r.len() as f64 - n_par as f64).max(1.0);
+    let chi2 = r.norm_squared() / dof;
+    let mut warnings: Vec<String> = start
+        .warnings
+        .iter()
+        .filter(|w| !w.contains("poorly identified") && !w.contains("not separated"))
+        .cloned()
+        .collect();
+    let (stderr, identified) = super::fit::uncertainty(&j, chi2, &free, &params, &mut warnings);
+    let fit =
+        Fit { params, stderr, identified, warnings, rmse: start.rmse, chi2, iterations, n_obs: r.len() };
+    Ok(Refined {
+        fit,
+        segments: segs.len(),
+        cost_per_sample_before: cost_before,
+        cost_per_sample: r.norm_squared() / (2.0 * samples as f64),
+        samples,
+    })
+}
+
+/// The output-error cost per sample of a parameter vector, with every segment's
+/// initial state solved: what the refinement minimises (for checks and reports).
+pub fn cost_per_sample(rig: &BeltRig, signals: &[Signals], params: &Params, settings: &Settings) -> f64 {
+    let segs = segments(signals);
+    let samples: usize = segs.iter().map(|s| s.x.len()).sum();
+    let model = belt_model(rig, params);
+    let total: f64 = segs
+        .par_iter()
+        .map(|s| {
+            let n = solve_nuisance(&model, s, s.start, settings);
+            residuals(&model, s, &n, settings).iter().map(|r| r * r).sum::<f64>()
+        })
+        .sum();
+    total / (2.0 * samples as f64)
+}

@@ -1,0 +1,379 @@
+//! The report of an identify run: the exported model, `summary.json` (MODEL.md §4),
+//! `report.md` and its figures, all written atomically into one folder.
+
+use super::{draw_panels, Panel, Series, FITTED, MEASURED, SIMULATED};
+use crate::error::Result;
+use crate::identify::fit::{predict, Fit, Obs, NAMES};
+use crate::identify::{named, observations, Identified};
+use crate::io;
+use crate::model::to_toml;
+use serde_json::json;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The fixed file names of a report (figures per recording come in addition).
+pub const FILES: [&str; 5] = ["model.toml", "summary.json", "report.md", "friction.png", "residual.png"];
+
+/// What was written.
+#[derive(Debug)]
+pub struct Written {
+    pub files: Vec<PathBuf>,
+    pub summary: serde_json::Value,
+}
+
+/// RMSE [N] of the reconstructed friction force against a parameter vector, over the
+/// slip samples and breakaways of every recording.
+pub fn friction_rmse(id: &Identified, p: &crate::identify::fit::Params) -> f64 {
+    let obs: Vec<Obs> = id.signals.iter().flat_map(|s| observations(s, &id.rig.rig)).collect();
+    (obs.iter().map(|o| (o.f - predict(p, o)).powi(2)).sum::<f64>() / obs.len().max(1) as f64).sqrt()
+}
+
+fn model_json(id: &Identified, fit: &Fit) -> serde_json::Value {
+    let n = id.validations.len().max(1) as f64;
+    let mean =
+        |f: fn(&crate::identify::validate::Validation) -> f64| id.validations.iter().map(f).sum::<f64>() / n;
+    let stderr: serde_json::Map<String, serde_json::Value> = NAMES
+        .iter()
+        .zip(fit.stderr)
+        .map(|(k, s)| (k.to_string(), if s.is_finite() { json!(s) } else { json!(null) }))
+        .collect();
+    json!({
+        "params": named(&fit.params),
+        "stderr": stderr,
+        "identified": NAMES.iter().zip(fit.identified).map(|(k, i)| (k.to_string(), json!(i))).collect::<serde_json::Map<_, _>>(),
+        "nrmse_x": mean(|v| v.nrmse_x),
+        "nrmse_v": mean(|v| v.nrmse_v),
+        "fit_x": mean(|v| v.fit_x),
+        "fit_v": mean(|v| v.fit_v),
+        "long_nrmse_x": mean(|v| v.long_nrmse_x),
+        "long_nrmse_v": mean(|v| v.long_nrmse_v),
+        "friction_rmse": friction_rmse(id, &fit.params),
+    })
+}
+
+/// The summary: MODEL.md §4's fields and what the run measured on the way.
+pub fn summary(id: &Identified) -> serde_json::Value {
+    let fit = id.final_fit();
+    let base = model_json(id, fit);
+    let recordings: Vec<serde_json::Value> = id
+        .signals
+        .iter()
+        .zip(&id.validations)
+        .map(|(s, v)| {
+            json!({
+                "name": s.name, "file": s.file, "v_b": s.v_b, "samples": s.t.len(),
+                "stick_phases": s.sticks.len(), "processing": s.info, "validation": v,
+            })
+        })
+        .collect();
+    json!({
+        "stage": if id.refined.is_some() { "output-error" } else { "equation-error" },
+        "base": base,
+        "augmented": base,
+        "effects": [],
+        "selected_effect": null,
+        "equation_error": {
+            "params": named(&id.equation_error.params),
+            "friction_rmse": friction_rmse(id, &id.equation_error.params),
+            "chi2": id.equation_error.chi2,
+            "iterations": id.equation_error.iterations,
+        },
+        "refinement": id.refined.as_ref().map(|r| json!({
+            "segments": r.segments,
+            "samples": r.samples,
+            "cost_per_sample_before": r.cost_per_sample_before,
+            "cost_per_sample": r.cost_per_sample,
+            "iterations": r.fit.iterations,
+        })),
+        "recordings": recordings,
+        "warnings": id.warnings,
+    })
+}
+
+/// Write the report folder.
+pub fn write(out: &Path, id: &Identified) -> Result<Written> {
+    let mut files = Vec::new();
+    let mut put = |name: &str, bytes: &[u8]| -> Result<()> {
+        let p = out.join(name);
+        io::write_atomic(&p, bytes)?;
+        files.push(p);
+        Ok(())
+    };
+    let header = format!(
+        "# Identified by frictionid from {} ({} stage).\n",
+        id.signals.iter().map(|s| s.file.as_str()).collect::<Vec<_>>().join(", "),
+        if id.refined.is_some() { "output-error" } else { "equation-error" }
+    );
+    put("model.toml", format!("{header}{}", to_toml(&id.model)).as_bytes())?;
+    let summary = summary(id);
+    put("summary.json", serde_json::to_string_pretty(&summary).expect("json").as_bytes())?;
+    let mut figures = vec![friction_figure(out, id)?, residual_figure(out, id)?];
+    for (s, v) in id.signals.iter().zip(&id.validations) {
+        figures.push(time_figure(out, s, v)?);
+        figures.push(phase_figure(out, s, v)?);
+    }
+    put("report.md", markdown(id, &summary).as_bytes())?;
+    files.extend(figures);
+    Ok(Written { files, summary })
+}
+
+fn markdown(id: &Identified, summary: &serde_json::Value) -> String {
+    let fit = id.final_fit();
+    let ee = &id.equation_error;
+    let mut md = String::new();
+    let _ = writeln!(md, "# frictionid identify report\n");
+    let _ = writeln!(
+        md,
+        "Recordings: {}.  ",
+        id.signals
+            .iter()
+            .map(|s| format!("`{}` (v_b = {} m/s, {} samples)", s.name, s.v_b, s.t.len()))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    let _ = writeln!(
+        md,
+        "Rig file: `{}`. Exported model: `model.toml`; every number below is in `summary.json`.\n",
+        id.rig.file
+    );
+    let _ = writeln!(md, "## Parameters\n");
+    let _ = writeln!(md, "| parameter | value | standard error | equation-error stage |\n|---|---|---|---|");
+    for (i, name) in NAMES.iter().enumerate() {
+        let se = if fit.stderr[i].is_finite() {
+            format!("{:.3e}", fit.stderr[i])
+        } else {
+            "not identified".into()
+        };
+        let _ = writeln!(md, "| `{name}` | {:.6} | {} | {:.6} |", fit.params[i], se, ee.params[i]);
+    }
+    if let Some(r) = &id.refined {
+        let _ = writeln!(
+            md,
+            "\nOutput-error refinement over {} segments ({} samples): cost per sample (scaled by the sensor noise) {:.3} before, {:.3} after; 1 is the noise floor.",
+            r.segments, r.samples, r.cost_per_sample_before, r.cost_per_sample
+        );
+    }
+    let _ = writeln!(md, "\n## Validation by simulation\n");
+    let _ = writeln!(md, "Short horizon: the simulation restarts from the measured state at each stick start and scores the next cycle. Long: one run from the first sample.\n");
+    let _ = writeln!(md, "| recording | NRMSE x | NRMSE v | fit x % | fit v % | long NRMSE x | stick fraction meas / sim | period meas / sim [s] | amplitude meas / sim [m] |\n|---|---|---|---|---|---|---|---|---|");
+    for v in &id.validations {
+        let _ = writeln!(
+            md,
+            "| {} | {:.4} | {:.4} | {:.1} | {:.1} | {:.3} | {:.3} / {:.3} | {:.4} / {:.4} | {:.4e} / {:.4e} |",
+            v.recording, v.nrmse_x, v.nrmse_v, v.fit_x, v.fit_v, v.long_nrmse_x,
+            v.measured.stick_fraction, v.simulated.stick_fraction, v.measured.period, v.simulated.period,
+            v.measured.amplitude, v.simulated.amplitude
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\nFriction RMSE (reconstructed against fitted, slip samples and breakaways): {:.4} N.\n",
+        summary["base"]["friction_rmse"].as_f64().unwrap_or(f64::NAN)
+    );
+    let _ = writeln!(md, "## Signal processing\n");
+    for s in &id.signals {
+        let p = &s.info;
+        let _ = writeln!(
+            md,
+            "- `{}`: elliptic low-pass at {:.1} Hz ({}), {} derivative over {} samples; noise read from the spectrum: x {:.2e} m, y {:.2e} m; force noise after the chain {:.3e} N; stuck when |v_rel| < {:.2e} m/s; {} stick phases.",
+            s.name, p.cutoff_hz, if p.cutoff_from_noise_floor { "from the noise floor" } else { "given" }, p.method, p.window,
+            p.sigma_x, p.sigma_y, p.sigma_f, p.stick_threshold, s.sticks.len()
+        );
+    }
+    if !id.warnings.is_empty() {
+        let _ = writeln!(md, "\n## What the data cannot tell\n");
+        for w in &id.warnings {
+            let _ = writeln!(md, "- {w}");
+        }
+    }
+    let _ = writeln!(md, "\n## Figures\n");
+    let _ = writeln!(md, "![friction characteristic](friction.png)\n\n![friction residual](residual.png)\n");
+    for s in &id.signals {
+        let _ = writeln!(
+            md,
+            "![{0} time histories]({0}_time.png)\n\n![{0} phase planes]({0}_phase.png)\n",
+            s.name
+        );
+    }
+    md
+}
+
+/// The friction characteristic at preload (the paper's Fig. 7): the reconstructed
+/// `T = -F - sgn(v_rel) mu0 dN` against v_rel, with the fitted branches.
+fn friction_figure(out: &Path, id: &Identified) -> Result<PathBuf> {
+    let p = id.final_fit().params;
+    let mu0 = p[8];
+    let mut vr = Vec::new();
+    let mut tt = Vec::new();
+    for s in &id.signals {
+        for i in s.slip_samples() {
+            vr.push(s.v_rel[i]);
+            tt.push(-s.f[i] - s.v_rel[i].signum() * mu0 * s.dn(&id.rig.rig, i));
+        }
+    }
+    let umax = vr.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    let model = crate::identify::belt_model(&id.rig.rig, &p);
+    let grid: Vec<f64> = (0..=400).map(|k| -umax + 2.0 * umax * k as f64 / 400.0).collect();
+    let curve: Vec<f64> =
+        grid.iter().map(|&v| if v >= 0.0 { model.branch(1.0, v) } else { -model.branch(-1.0, -v) }).collect();
+    let panels = vec![Panel {
+        title: "friction characteristic at preload".into(),
+        x_label: "v_rel [m/s]",
+        y_label: "T = -F - sgn(v_rel) mu0 dN [N]",
+        series: vec![
+            Series::dots(&vr, &tt, MEASURED, "reconstructed"),
+            Series::line(&grid, &curve, FITTED, "fitted T+ / T-"),
+        ],
+        monotone_x: false,
+    }];
+    let path = out.join("friction.png");
+    draw_panels(&path, 1, 1, "friction characteristic", &panels)?;
+    Ok(path)
+}
+
+/// The friction residual (reconstructed minus fitted) against time and against v_rel.
+fn residual_figure(out: &Path, id: &Identified) -> Result<PathBuf> {
+    let p = id.final_fit().params;
+    let (mut t, mut vr, mut res) = (Vec::new(), Vec::new(), Vec::new());
+    let mut offset = 0.0;
+    for s in &id.signals {
+        for i in s.slip_samples() {
+            let o = Obs {
+                u: s.v_rel[i].abs(),
+                sign: s.v_rel[i].signum(),
+                dn: s.dn(&id.rig.rig, i),
+                f: s.f[i],
+                weight: 1.0,
+            };
+            t.push(offset + s.t[i]);
+            vr.push(s.v_rel[i]);
+            res.push(o.f - predict(&p, &o));
+        }
+        offset += s.t[s.t.len() - 1] - s.t[0];
+    }
+    let panels = vec![
+        Panel {
+            title: "friction residual in slip (recordings end to end)".into(),
+            x_label: "t [s]",
+            y_label: "F - F_model [N]",
+            series: vec![Series::dots(&t, &res, MEASURED, "residual")],
+            monotone_x: false,
+        },
+        Panel {
+            title: "against relative velocity".into(),
+            x_label: "v_rel [m/s]",
+            y_label: "F - F_model [N]",
+            series: vec![Series::dots(&vr, &res, MEASURED, "residual")],
+            monotone_x: false,
+        },
+    ];
+    let path = out.join("residual.png");
+    draw_panels(&path, 1, 2, "friction residual", &panels)?;
+    Ok(path)
+}
+
+/// Measured against simulated time histories (the paper's Fig. 10): the long overlay
+/// and the short-horizon restarts.
+fn time_figure(
+    out: &Path,
+    s: &crate::identify::reconstruct::Signals,
+    v: &crate::identify::validate::Validation,
+) -> Result<PathBuf> {
+    let (mut st, mut sx, mut sv) = (Vec::new(), Vec::new(), Vec::new());
+    for (i0, x, vel) in &v.short {
+        for k in 0..x.len() {
+            st.push(s.t[i0 + k]);
+            sx.push(x[k]);
+            sv.push(vel[k]);
+        }
+        // A gap between cycles keeps the line from joining them.
+        st.push(f64::NAN);
+        sx.push(f64::NAN);
+        sv.push(f64::NAN);
+    }
+    let y_sim = scaled(&v.long.phi, s);
+    let panels = vec![
+        Panel {
+            title: "block displacement, short horizon".into(),
+            x_label: "t [s]",
+            y_label: "x [m]",
+            series: vec![
+                Series::line(&s.t, &s.x_meas, MEASURED, "measured"),
+                Series::line(&st, &sx, SIMULATED, "simulated from each stick start"),
+            ],
+            monotone_x: true,
+        },
+        Panel {
+            title: "block velocity, short horizon".into(),
+            x_label: "t [s]",
+            y_label: "v [m/s]",
+            series: vec![
+                Series::line(&s.t, &s.v, MEASURED, "measured (filtered)"),
+                Series::line(&st, &sv, SIMULATED, "simulated"),
+            ],
+            monotone_x: true,
+        },
+        Panel {
+            title: "block displacement, one long run".into(),
+            x_label: "t [s]",
+            y_label: "x [m]",
+            series: vec![
+                Series::line(&s.t, &s.x_meas, MEASURED, "measured"),
+                Series::line(&v.long.t, &v.long.x, SIMULATED, "simulated"),
+            ],
+            monotone_x: true,
+        },
+        Panel {
+            title: "angle-body leg displacement, one long run".into(),
+            x_label: "t [s]",
+            y_label: "y = r phi [m]",
+            series: vec![
+                Series::line(&s.t, &s.y_meas, MEASURED, "measured"),
+                Series::line(&v.long.t, &y_sim, SIMULATED, "simulated"),
+            ],
+            monotone_x: true,
+        },
+    ];
+    let path = out.join(format!("{}_time.png", s.name));
+    draw_panels(&path, 2, 2, &format!("{}: measured against simulated", s.name), &panels)?;
+    Ok(path)
+}
+
+/// Simulated phi in the leg displacement y = r phi of the measurement.
+fn scaled(phi: &[f64], s: &crate::identify::reconstruct::Signals) -> Vec<f64> {
+    phi.iter().map(|p| p * s.r).collect()
+}
+
+/// Phase planes (the paper's Fig. 9), measured against the long simulation.
+fn phase_figure(
+    out: &Path,
+    s: &crate::identify::reconstruct::Signals,
+    v: &crate::identify::validate::Validation,
+) -> Result<PathBuf> {
+    let y_sim = scaled(&v.long.phi, s);
+    let panels = vec![
+        Panel {
+            title: "block".into(),
+            x_label: "x [m]",
+            y_label: "v [m/s]",
+            series: vec![
+                Series::line(&s.x, &s.v, MEASURED, "measured (filtered)"),
+                Series::line(&v.long.x, &v.long.v, SIMULATED, "simulated"),
+            ],
+            monotone_x: false,
+        },
+        Panel {
+            title: "angle body".into(),
+            x_label: "y [m]",
+            y_label: "w [m/s]",
+            series: vec![
+                Series::line(&s.y, &s.w, MEASURED, "measured (filtered)"),
+                Series::line(&y_sim, &v.long.w, SIMULATED, "simulated"),
+            ],
+            monotone_x: false,
+        },
+    ];
+    let path = out.join(format!("{}_phase.png", s.name));
+    draw_panels(&path, 1, 2, &format!("{}: phase planes", s.name), &panels)?;
+    Ok(path)
+}
