@@ -103,11 +103,25 @@ pub fn observations(sig: &Signals, rig: &crate::model::BeltRig) -> Vec<Obs> {
 }
 
 /// A branch the data never exercise mirrors the other one (flagged as not identified):
-/// static to static, kinetic to kinetic.
-fn mirror_missing(fit: &mut Fit) {
+/// static to static, kinetic to kinetic. Its static value still bounds every stick
+/// phase from the other side, so it is raised, if needed, to 10 % above the largest
+/// force the recordings held in stick against it: the data say it is at least that.
+fn mirror_missing(fit: &mut Fit, signals: &[Signals], rig: &crate::model::BeltRig) {
+    let mu0 = fit.params[8];
+    // The largest force held in stick towards v_rel < 0 (upper limit, T-) and > 0 (T+).
+    let held = |sign: f64| {
+        signals
+            .iter()
+            .flat_map(|s| {
+                s.sticks
+                    .iter()
+                    .flat_map(move |&(a, b)| (a..b).map(move |i| -sign * s.f[i] - mu0 * s.dn(rig, i)))
+            })
+            .fold(0.0f64, f64::max)
+    };
     let p = &mut fit.params;
     if !fit.identified[0] && fit.identified[3] {
-        p[0] = p[3] + p[4] + p[5];
+        p[0] = (p[3] + p[4] + p[5]).max(1.1 * held(1.0));
         p[1] = p[3];
         p[2] = 3.0 * p[7];
     } else if !fit.identified[3] && fit.identified[0] {
@@ -117,6 +131,11 @@ fn mirror_missing(fit: &mut Fit) {
         p[5] = 0.5 * drop;
         p[6] = p[2] / 10.0;
         p[7] = p[2];
+        let need = 1.1 * held(-1.0) - (p[3] + p[4] + p[5]);
+        if need > 0.0 {
+            p[4] += 0.5 * need;
+            p[5] += 0.5 * need;
+        }
     }
 }
 
@@ -166,14 +185,14 @@ pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identi
     let mut equation_error = fit::fit(&obs, &[1.0; 9]).map_err(|e| {
         Error::Input(InputError { file: opts.rig.display().to_string(), line: None, field: None, message: e })
     })?;
-    mirror_missing(&mut equation_error);
+    mirror_missing(&mut equation_error, &signals, &rig.rig);
     let settings = sim_settings();
     let refined = match opts.stage {
         Stage::EquationError => None,
         Stage::OutputError => {
             progress("refining through the simulator (output error)");
             let mut r = refine::refine(&rig.rig, &signals, &equation_error, &settings)?;
-            mirror_missing(&mut r.fit);
+            mirror_missing(&mut r.fit, &signals, &rig.rig);
             Some(r)
         }
     };

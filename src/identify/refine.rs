@@ -16,10 +16,10 @@
 //! of the simulator; since it locates every switching exactly, the switching times move
 //! with the parameters and the differences carry that.
 
+use super::belt_model;
 use super::fit::{Fit, Params};
 use super::lm::LevenbergMarquardt;
 use super::reconstruct::Signals;
-use super::{belt_model, sim_settings};
 use crate::error::Result;
 use crate::model::{BeltModel, BeltRig, Initial};
 use crate::sim::{self, BeltRun, Settings};
@@ -42,6 +42,9 @@ struct Segment {
     start: [f64; 3],
     /// Scales of x, y, w for the finite differences.
     scale: [f64; 3],
+    /// Whether the segment slips with v_rel > 0 and with v_rel < 0 (a reversal makes
+    /// one segment exercise both branches).
+    slips: [bool; 2],
 }
 
 /// What the refinement did.
@@ -74,6 +77,7 @@ impl Segment {
             sy,
             start: [s.x[a], s.y[a], s.w[a]],
             scale: [xscale.max(sx), yscale.max(sy), (yscale / s.dt).max(s.v_b.abs())],
+            slips: [1.0, -1.0].map(|sign| s.v_rel[a..=b].iter().any(|v| sign * v > s.info.stick_threshold)),
         }
     }
 }
@@ -289,11 +293,21 @@ impl Jacobian for Outer<'_> {
 
 /// Refine the equation-error fit through the simulator.
 pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settings) -> Result<Refined> {
-    let segs = segments(signals);
+    // A segment that slips on a branch the data do not identify cannot be fitted by
+    // any value of the free parameters: it is left out.
+    let known = [start.identified[0], start.identified[3]];
+    let all = segments(signals);
+    let dropped = all.iter().filter(|s| (s.slips[0] && !known[0]) || (s.slips[1] && !known[1])).count();
+    let segs: Vec<Segment> =
+        all.into_iter().filter(|s| !((s.slips[0] && !known[0]) || (s.slips[1] && !known[1]))).collect();
+    if segs.is_empty() {
+        return Err(crate::Error::Usage(
+            "no cycle to refine on: every cycle slips on a branch that is not identified".into(),
+        ));
+    }
     let samples: usize = segs.iter().map(|s| s.x.len()).sum();
     let free: Vec<usize> = (0..9).filter(|&i| start.identified[i]).collect();
     let settings = settings.clone();
-    let _ = sim_settings;
     let outer = Outer {
         rig,
         segs: &segs,
@@ -325,6 +339,11 @@ pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settin
         .cloned()
         .collect();
     let (stderr, identified) = super::fit::uncertainty(&j, chi2, &free, &params, &mut warnings);
+    if dropped > 0 {
+        warnings.push(format!(
+            "{dropped} cycle(s) left out of the output-error refinement: they reverse into a branch the data do not identify"
+        ));
+    }
     let fit =
         Fit { params, stderr, identified, warnings, rmse: start.rmse, chi2, iterations, n_obs: r.len() };
     Ok(Refined {

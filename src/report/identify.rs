@@ -1,7 +1,7 @@
 //! The report of an identify run: the exported model, `summary.json` (MODEL.md §4),
 //! `report.md` and its figures, all written atomically into one folder.
 
-use super::{draw_panels, Panel, Series, FITTED, MEASURED, SIMULATED};
+use super::{draw_panels, Panel, Series, FITTED, LIFTED, MEASURED, SIMULATED};
 use crate::error::Result;
 use crate::identify::fit::{predict, Fit, Obs, NAMES};
 use crate::identify::{named, observations, Identified};
@@ -203,12 +203,19 @@ fn markdown(id: &Identified, summary: &serde_json::Value) -> String {
 fn friction_figure(out: &Path, id: &Identified) -> Result<PathBuf> {
     let p = id.final_fit().params;
     let mu0 = p[8];
-    let mut vr = Vec::new();
-    let mut tt = Vec::new();
+    // Samples whose friction is within its noise of zero have lifted off: there the
+    // clamp, not the branch, sets the force, so they are drawn apart.
+    let (mut vr, mut tt, mut vl, mut tl) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for s in &id.signals {
         for i in s.slip_samples() {
-            vr.push(s.v_rel[i]);
-            tt.push(-s.f[i] - s.v_rel[i].signum() * mu0 * s.dn(&id.rig.rig, i));
+            let t = -s.f[i] - s.v_rel[i].signum() * mu0 * s.dn(&id.rig.rig, i);
+            if s.f[i].abs() < 3.0 * s.info.sigma_f {
+                vl.push(s.v_rel[i]);
+                tl.push(t);
+            } else {
+                vr.push(s.v_rel[i]);
+                tt.push(t);
+            }
         }
     }
     let umax = vr.iter().fold(0.0f64, |a, b| a.max(b.abs()));
@@ -222,6 +229,7 @@ fn friction_figure(out: &Path, id: &Identified) -> Result<PathBuf> {
         y_label: "T = -F - sgn(v_rel) mu0 dN [N]",
         series: vec![
             Series::dots(&vr, &tt, MEASURED, "reconstructed"),
+            Series::dots(&vl, &tl, LIFTED, "lifted off (|F| within 3 sigma of 0)"),
             Series::line(&grid, &curve, FITTED, "fitted T+ / T-"),
         ],
         monotone_x: false,

@@ -56,6 +56,7 @@ pub struct Panel<'a> {
 pub const MEASURED: RGBColor = RGBColor(0, 0, 0);
 pub const SIMULATED: RGBColor = RGBColor(200, 30, 30);
 pub const FITTED: RGBColor = RGBColor(30, 80, 200);
+pub const LIFTED: RGBColor = RGBColor(170, 170, 170);
 
 /// Reduce a time history to at most two points per pixel column: the extremes of the
 /// column, in the order they occur.
@@ -66,12 +67,18 @@ pub fn decimate_columns(x: &[f64], y: &[f64], x0: f64, x1: f64, columns: usize) 
     }
     let mut out = Vec::with_capacity(2 * columns + 2);
     let col = |v: f64| (((v - x0) / (x1 - x0)) * columns as f64).floor() as i64;
+    let finite = |i: usize| x[i].is_finite() && y[i].is_finite();
     let mut i = 0;
     while i < n {
+        if !finite(i) {
+            out.push((f64::NAN, f64::NAN));
+            i += 1;
+            continue;
+        }
         let c = col(x[i]);
         let (mut lo, mut hi) = (i, i);
         let mut j = i;
-        while j < n && col(x[j]) == c {
+        while j < n && finite(j) && col(x[j]) == c {
             if y[j] < y[lo] {
                 lo = j;
             }
@@ -186,7 +193,15 @@ fn draw_to(
                 let pts = decimate_pixels(s.x, s.y, bx, by, (w, h));
                 chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 1, color.mix(0.5).filled())))
             } else {
-                chart.draw_series(LineSeries::new(pts, color.stroke_width(1)))
+                // A non-finite value breaks the line (separate pieces of one series).
+                let pieces: Vec<Vec<(f64, f64)>> = pts
+                    .split(|p| !(p.0.is_finite() && p.1.is_finite()))
+                    .filter(|r| !r.is_empty())
+                    .map(|r| r.to_vec())
+                    .collect();
+                chart.draw_series(
+                    pieces.into_iter().map(|piece| PathElement::new(piece, color.stroke_width(1))),
+                )
             };
             drawn
                 .map_err(|e| e.to_string())?
