@@ -281,6 +281,13 @@ pub fn identify(
 ) -> Result<crate::report::identify::Written> {
     let mut inputs: Vec<&Path> = opts.recordings.iter().map(|p| p.as_path()).collect();
     inputs.push(&opts.rig);
+    io::check_not_input(&opts.out, &inputs)?;
+    if opts.out.exists() && !opts.out.is_dir() {
+        return Err(Error::Usage(format!(
+            "--out {} is a file; it must name a report folder",
+            opts.out.display()
+        )));
+    }
     for name in crate::report::identify::FILES {
         io::check_not_input(&opts.out.join(name), &inputs)?;
     }

@@ -73,11 +73,10 @@ pub fn reconstruct(rec: &Recording, rig: &RigFile) -> Result<Signals> {
     let (cutoff, from_floor) = match rig.filter.cutoff {
         Some(fc) => {
             if fc >= 0.5 * fs {
-                return Err(sig_err(
-                    rec,
+                return Err(Error::Input(rig.error_at(
                     "filter.cutoff",
-                    format!("{fc} Hz is not below the Nyquist frequency {} Hz", fs / 2.0),
-                ));
+                    format!("{fc} Hz is not below the Nyquist frequency {} Hz of {}", fs / 2.0, rec.file),
+                )));
             }
             (fc, false)
         }

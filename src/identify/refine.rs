@@ -296,10 +296,10 @@ pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settin
     // A segment that slips on a branch the data do not identify cannot be fitted by
     // any value of the free parameters: it is left out.
     let known = [start.identified[0], start.identified[3]];
+    let fittable = |s: &Segment| (known[0] || !s.slips[0]) && (known[1] || !s.slips[1]);
     let all = segments(signals);
-    let dropped = all.iter().filter(|s| (s.slips[0] && !known[0]) || (s.slips[1] && !known[1])).count();
-    let segs: Vec<Segment> =
-        all.into_iter().filter(|s| !((s.slips[0] && !known[0]) || (s.slips[1] && !known[1]))).collect();
+    let dropped = all.iter().filter(|s| !fittable(s)).count();
+    let segs: Vec<Segment> = all.into_iter().filter(fittable).collect();
     if segs.is_empty() {
         return Err(crate::Error::Usage(
             "no cycle to refine on: every cycle slips on a branch that is not identified".into(),

@@ -307,6 +307,11 @@ impl Recording {
 }
 
 impl RigFile {
+    /// An error about the value at the dotted key `path` of this rig file.
+    pub fn error_at(&self, path: &str, message: String) -> InputError {
+        tomlfile::at_key(&self.text, &self.file, path, message)
+    }
+
     /// The belt velocity of the recording at `path`: its own entry, else `[belt]`.
     fn v_b(&self, path: &Path) -> std::result::Result<f64, InputError> {
         let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();

@@ -96,7 +96,7 @@ const MARGIN: f64 = 10.0;
 pub fn noise_floor(x: &[f64], fs: f64) -> NoiseFloor {
     // Segments of about a second, at least 256 samples: fine enough in frequency to see
     // the stick-slip harmonics, enough of them to average the noise.
-    let segment = (fs as usize).clamp(256, (x.len() / 4).max(8));
+    let segment = (fs as usize).max(256).min((x.len() / 4).max(8));
     let (f, p) = welch(x, fs, segment);
     let nyq = fs / 2.0;
     let mut top: Vec<f64> = f

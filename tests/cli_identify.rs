@@ -1,0 +1,137 @@
+//! `frictionid identify` as a user runs it: a table of broken inputs, each refused with a
+//! message naming the file, the line and the field, a non-zero exit and no report; the
+//! other CSV dialects read the same; and the report a good run writes.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/bad_inputs")
+}
+
+fn identify(rec: &str, rig: &str, out: &Path, extra: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_frictionid"))
+        .arg("identify")
+        .arg(dir().join(rec))
+        .arg("--rig")
+        .arg(dir().join(rig))
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("frictionid-id-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// (recording, rig file, words the message must hold). Regenerate the files with
+/// `python3 tests/bad_inputs/make.py`.
+const BROKEN: &[(&str, &str, &str)] = &[
+    ("missing_column.csv", "rig.toml", "missing_column.csv: line 1: `phi`: no such column (the header has: t, x)"),
+    ("not_a_number.csv", "rig.toml", "not_a_number.csv: line 5: `x`: `abc` is not a number"),
+    ("nan_value.csv", "rig.toml", "nan_value.csv: line 8: `x`: `NaN` is not a finite number"),
+    ("inf_value.csv", "rig.toml", "inf_value.csv: line 9: `phi`: `inf` is not a finite number"),
+    ("time_decreasing.csv", "rig.toml", "time_decreasing.csv: line 13: `t`: time does not increase"),
+    ("nonuniform.csv", "rig.toml", "nonuniform.csv: line 22: `t`: sampling is not uniform"),
+    ("ragged_row.csv", "rig.toml", "ragged_row.csv: line 6: 4 fields where the header has 3"),
+    ("empty.csv", "rig.toml", "empty.csv: no header line"),
+    ("header_only.csv", "rig.toml", "header_only.csv: line 1: no data rows after the header"),
+    ("only_comments.csv", "rig.toml", "only_comments.csv: no header line"),
+    ("duplicate_column.csv", "rig.toml", "duplicate_column.csv: line 1: `x`: the column name appears twice"),
+    ("not_utf8.csv", "rig.toml", "not_utf8.csv: not UTF-8 text"),
+    ("no_stick.csv", "rig.toml", "no_stick.csv: no stick phase: the block never moves with the belt"),
+    ("too_short.csv", "rig.toml", "too_short.csv: only 2 stick phase(s): too short for a stick-slip cycle"),
+    ("good.csv", "rig_typo.toml", "rig_typo.toml: line 9: `k_1`: unknown field `k_1`"),
+    ("good.csv", "rig_missing_k3.toml", "rig_missing_k3.toml: line 5: missing field `k3`"),
+    ("good.csv", "rig_zero_vb.toml", "rig_zero_vb.toml: line 16: `belt.v_b`: must not be zero"),
+    ("good.csv", "rig_no_vb.toml", "rig_no_vb.toml: `recordings.\"good.csv\".v_b`: no belt velocity for"),
+    ("good.csv", "rig_bad_method.toml", "rig_bad_method.toml: line 19: `derivative.method`: unknown method `spline`"),
+    ("good.csv", "rig_cutoff_above_nyquist.toml", "rig_cutoff_above_nyquist.toml: line 19: `filter.cutoff`: 800 Hz is not below the Nyquist frequency 500 Hz"),
+    ("good.csv", "rig_wrong_kind.toml", "rig_wrong_kind.toml: line 3: `kind`: rig kind `drum` is not supported"),
+    ("good.csv", "rig_zero_scale.toml", "rig_zero_scale.toml: line 19: `channels.x.scale`: must not be zero"),
+    ("absent.csv", "rig.toml", "absent.csv: No such file"),
+];
+
+#[test]
+fn broken_inputs_are_refused_with_file_line_and_field() {
+    assert!(BROKEN.len() >= 15);
+    let mut failures = Vec::new();
+    for (rec, rig, words) in BROKEN {
+        let out = scratch(rec);
+        let o = identify(rec, rig, &out, &["--method", "equation-error"]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        if o.status.code() != Some(1) || !err.contains(words) {
+            failures.push(format!("{rec} with {rig}: exit {:?}: {err}", o.status.code()));
+        }
+        if out.exists() {
+            failures.push(format!("{rec} with {rig}: a report folder was left behind"));
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// Semicolons with decimal commas and comment lines, or tabs with a BOM and CRLF: the
+/// same numbers, the same fit.
+#[test]
+fn csv_dialects_read_the_same() {
+    let summary = |rec: &str| {
+        let out = scratch(&format!("dialect-{rec}"));
+        let o = identify(rec, "rig.toml", &out, &["--method", "equation-error"]);
+        assert!(o.status.success(), "{rec}: {}", String::from_utf8_lossy(&o.stderr));
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+        s["base"]["params"].clone()
+    };
+    let good = summary("good.csv");
+    assert_eq!(summary("semicolon_decimal_comma.csv"), good);
+    assert_eq!(summary("tab_bom_crlf.csv"), good);
+}
+
+/// A good run writes the whole report, with the fields MODEL.md §4 names, and a model
+/// file that `simulate` reads unchanged.
+#[test]
+fn a_report_has_every_part_and_its_model_simulates() {
+    let out = scratch("report");
+    let o = identify("good.csv", "rig.toml", &out, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in [
+        "model.toml",
+        "summary.json",
+        "report.md",
+        "friction.png",
+        "residual.png",
+        "good_time.png",
+        "good_phase.png",
+    ] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    for key in ["params", "nrmse_x", "nrmse_v", "friction_rmse"] {
+        assert!(!s["base"][key].is_null() && !s["augmented"][key].is_null(), "{key}");
+    }
+    assert!(s["effects"].is_array() && s["selected_effect"].is_null());
+    assert_eq!(s["stage"], "output-error");
+    // Only the forward belt was recorded: T+ is said to be unidentified.
+    assert!(s["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|w| w.as_str().unwrap().starts_with("T+ is not identified")));
+    let sim = Command::new(env!("CARGO_BIN_EXE_frictionid"))
+        .arg("simulate")
+        .arg(out.join("model.toml"))
+        .args(["--duration", "2", "--no-plot"])
+        .output()
+        .unwrap();
+    assert!(sim.status.success(), "{}", String::from_utf8_lossy(&sim.stderr));
+    // A report folder that is an input is refused, and the input is left as it was.
+    let before = std::fs::read(dir().join("good.csv")).unwrap();
+    let o = identify("good.csv", "rig.toml", &dir().join("good.csv"), &["--method", "equation-error"]);
+    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(std::fs::read(dir().join("good.csv")).unwrap(), before);
+}
