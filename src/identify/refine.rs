@@ -30,7 +30,9 @@ use std::sync::Mutex;
 
 /// One shooting segment: from inside a stick phase to just after the next re-stick.
 #[derive(Clone, Debug)]
-struct Segment {
+pub(crate) struct Segment {
+    /// Where the segment starts, as a fraction of its recording (for held-out splits).
+    pub(crate) position: f64,
     t0: f64,
     dt: f64,
     v_b: f64,
@@ -44,7 +46,7 @@ struct Segment {
     scale: [f64; 3],
     /// Whether the segment slips with v_rel > 0 and with v_rel < 0 (a reversal makes
     /// one segment exercise both branches).
-    slips: [bool; 2],
+    pub(crate) slips: [bool; 2],
 }
 
 /// What the refinement did.
@@ -68,6 +70,7 @@ impl Segment {
         let sx = s.info.sigma_x.max(1e-9 * xscale).max(f64::MIN_POSITIVE);
         let sy = s.info.sigma_y.max(1e-9 * yscale).max(f64::MIN_POSITIVE);
         Segment {
+            position: a as f64 / s.t.len() as f64,
             t0: s.t[a],
             dt: s.dt,
             v_b: s.v_b,
@@ -82,7 +85,7 @@ impl Segment {
     }
 }
 
-fn segments(signals: &[Signals]) -> Vec<Segment> {
+pub(crate) fn segments(signals: &[Signals]) -> Vec<Segment> {
     let mut out = Vec::new();
     for s in signals {
         let n = s.t.len();
@@ -198,29 +201,85 @@ fn solve_nuisance(model: &BeltModel, seg: &Segment, from: [f64; 3], settings: &S
     }
 }
 
-/// The outer problem in the logarithms of the free friction parameters.
+/// How a parameter is fitted: positive ones as their logarithm, fractions in (0, 1) as
+/// their logit, phases as they are. Each then ranges over the whole real line.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Transform {
+    Log,
+    Logit,
+    Identity,
+}
+
+impl Transform {
+    fn to_z(self, v: f64) -> f64 {
+        match self {
+            Transform::Log => v.max(1e-300).ln(),
+            Transform::Logit => {
+                let v = v.clamp(1e-12, 1.0 - 1e-12);
+                (v / (1.0 - v)).ln()
+            }
+            Transform::Identity => v,
+        }
+    }
+    fn from_z(self, z: f64) -> f64 {
+        match self {
+            Transform::Log => z.exp(),
+            Transform::Logit => 1.0 / (1.0 + (-z).exp()),
+            Transform::Identity => z,
+        }
+    }
+    /// d value / d z, to carry standard errors back.
+    fn slope(self, v: f64) -> f64 {
+        match self {
+            Transform::Log => v,
+            Transform::Logit => v * (1.0 - v),
+            Transform::Identity => 1.0,
+        }
+    }
+}
+
+/// A model family over a parameter vector: which entries are free, how each is fitted,
+/// and how a vector becomes a model.
+pub struct Space<'a> {
+    pub theta: Vec<f64>,
+    pub free: Vec<usize>,
+    pub transform: Vec<Transform>,
+    pub build: &'a (dyn Fn(&[f64]) -> BeltModel + Sync),
+}
+
+impl Space<'_> {
+    fn params(&self, z: &DVector<f64>) -> Vec<f64> {
+        let mut p = self.theta.clone();
+        for (k, &i) in self.free.iter().enumerate() {
+            p[i] = self.transform[i].from_z(z[k]);
+        }
+        p
+    }
+    fn z0(&self) -> DVector<f64> {
+        DVector::from_iterator(
+            self.free.len(),
+            self.free.iter().map(|&i| self.transform[i].to_z(self.theta[i])),
+        )
+    }
+}
+
+/// The outer problem over the free parameters of a [`Space`].
 struct Outer<'a> {
-    rig: &'a BeltRig,
+    space: Space<'a>,
     segs: &'a [Segment],
-    free: Vec<usize>,
-    fixed: Params,
     settings: Settings,
     /// The latest nuisance optimum of each segment, to start the next solve from.
     nuis: Mutex<Vec<[f64; 3]>>,
 }
 
 impl Outer<'_> {
-    fn params(&self, z: &DVector<f64>) -> Params {
-        let mut p = self.fixed;
-        for (k, &i) in self.free.iter().enumerate() {
-            p[i] = z[k].exp();
-        }
-        p
+    fn model(&self, z: &DVector<f64>) -> BeltModel {
+        (self.space.build)(&self.space.params(z))
     }
 
     /// Solve every segment's nuisance at `z`; returns the model and the optima.
     fn inner(&self, z: &DVector<f64>) -> (BeltModel, Vec<[f64; 3]>) {
-        let model = belt_model(self.rig, &self.params(z));
+        let model = self.model(z);
         let starts = self.nuis.lock().map(|v| v.clone()).unwrap_or_default();
         let opt: Vec<[f64; 3]> = self
             .segs
@@ -255,7 +314,7 @@ impl Jacobian for Outer<'_> {
         if let Ok(mut c) = self.nuis.lock() {
             *c = opt.clone();
         }
-        let k = self.free.len();
+        let k = self.space.free.len();
         let blocks: Vec<DMatrix<f64>> = self
             .segs
             .par_iter()
@@ -267,7 +326,7 @@ impl Jacobian for Outer<'_> {
                     |c, h| {
                         let mut zz = z.clone();
                         zz[c] += h;
-                        residuals(&belt_model(self.rig, &self.params(&zz)), seg, n, &self.settings)
+                        residuals(&self.model(&zz), seg, n, &self.settings)
                     },
                     &vec![1e-6; k],
                     rows,
@@ -291,6 +350,81 @@ impl Jacobian for Outer<'_> {
     }
 }
 
+/// An output-error fit over a [`Space`].
+#[derive(Clone, Debug)]
+pub struct OeFit {
+    pub theta: Vec<f64>,
+    /// Standard errors of the free entries (NaN elsewhere).
+    pub stderr: Vec<f64>,
+    /// Sum of squared noise-scaled residuals, and per scored sample.
+    pub ssr: f64,
+    pub cost_per_sample: f64,
+    pub chi2: f64,
+    pub samples: usize,
+    pub iterations: u64,
+    /// The Jacobian in the transformed free parameters, for the uncertainty.
+    pub jacobian: DMatrix<f64>,
+}
+
+/// Fit the free parameters of `space` to the segments by output error.
+pub(crate) fn fit_output_error(
+    segs: &[Segment],
+    space: Space,
+    settings: &Settings,
+    max_iters: u64,
+) -> Result<OeFit> {
+    let samples: usize = segs.iter().map(|s| s.x.len()).sum();
+    let z0 = space.z0();
+    let outer = Outer {
+        space,
+        segs,
+        settings: settings.clone(),
+        nuis: Mutex::new(segs.iter().map(|s| s.start).collect()),
+    };
+    let res = Executor::new(outer, LevenbergMarquardt::new().with_ftol(1e-8).expect("valid"))
+        .configure(|s| s.param(z0.clone()).max_iters(max_iters))
+        .run()
+        .map_err(|e| crate::Error::Usage(format!("the output-error fit failed: {e}")))?;
+    let iterations = res.state.get_iter();
+    let z = res.state.get_best_param().cloned().unwrap_or(z0);
+    let outer = res.problem.problem.expect("the problem comes back");
+    let r = outer.apply(&z).map_err(|e| crate::Error::Usage(e.to_string()))?;
+    let jacobian = outer.jacobian(&z).map_err(|e| crate::Error::Usage(e.to_string()))?;
+    let theta = outer.space.params(&z);
+    let n_par = outer.space.free.len() + 3 * segs.len();
+    let ssr = r.norm_squared();
+    let chi2 = ssr / (r.len() as f64 - n_par as f64).max(1.0);
+    let mut stderr = vec![f64::NAN; theta.len()];
+    if let Some(cov) = jacobian.tr_mul(&jacobian).try_inverse() {
+        for (k, &i) in outer.space.free.iter().enumerate() {
+            stderr[i] = outer.space.transform[i].slope(theta[i]) * (chi2 * cov[(k, k)]).sqrt();
+        }
+    }
+    Ok(OeFit {
+        theta,
+        stderr,
+        ssr,
+        cost_per_sample: ssr / (2.0 * samples as f64),
+        chi2,
+        samples,
+        iterations,
+        jacobian,
+    })
+}
+
+/// Cost per scored sample of a model on segments, each segment's initial state solved.
+pub(crate) fn segments_cost(model: &BeltModel, segs: &[Segment], settings: &Settings) -> f64 {
+    let samples: usize = segs.iter().map(|s| s.x.len()).sum();
+    let total: f64 = segs
+        .par_iter()
+        .map(|s| {
+            let n = solve_nuisance(model, s, s.start, settings);
+            residuals(model, s, &n, settings).iter().map(|r| r * r).sum::<f64>()
+        })
+        .sum();
+    total / (2.0 * samples.max(1) as f64)
+}
+
 /// Refine the equation-error fit through the simulator.
 pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settings) -> Result<Refined> {
     // A segment that slips on a branch the data do not identify cannot be fitted by
@@ -305,33 +439,18 @@ pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settin
             "no cycle to refine on: every cycle slips on a branch that is not identified".into(),
         ));
     }
-    let samples: usize = segs.iter().map(|s| s.x.len()).sum();
     let free: Vec<usize> = (0..9).filter(|&i| start.identified[i]).collect();
-    let settings = settings.clone();
-    let outer = Outer {
-        rig,
-        segs: &segs,
+    let build = |p: &[f64]| belt_model(rig, p.try_into().expect("nine parameters"));
+    let space = Space {
+        theta: start.params.to_vec(),
         free: free.clone(),
-        fixed: start.params,
-        settings,
-        nuis: Mutex::new(segs.iter().map(|s| s.start).collect()),
+        transform: vec![Transform::Log; 9],
+        build: &build,
     };
-    let z0 = DVector::from_iterator(free.len(), free.iter().map(|&i| start.params[i].ln()));
-    let r0 = outer.apply(&z0).map_err(|e| crate::Error::Usage(e.to_string()))?;
-    let cost_before = r0.norm_squared() / (2.0 * samples as f64);
-    let res = Executor::new(outer, LevenbergMarquardt::new().with_ftol(1e-8).expect("valid"))
-        .configure(|s| s.param(z0).max_iters(60))
-        .run()
-        .map_err(|e| crate::Error::Usage(format!("the output-error refinement failed: {e}")))?;
-    let iterations = res.state.get_iter();
-    let z = res.state.get_best_param().cloned().unwrap_or_else(|| DVector::zeros(free.len()));
-    let outer = res.problem.problem.expect("the problem comes back");
-    let r = outer.apply(&z).map_err(|e| crate::Error::Usage(e.to_string()))?;
-    let j = outer.jacobian(&z).map_err(|e| crate::Error::Usage(e.to_string()))?;
-    let params = outer.params(&z);
-    let n_par = free.len() + 3 * segs.len();
-    let dof = (r.len() as f64 - n_par as f64).max(1.0);
-    let chi2 = r.norm_squared() / dof;
+    let cost_before = segments_cost(&build(&start.params), &segs, settings);
+    let oe = fit_output_error(&segs, space, settings, 60)?;
+    let params: Params = oe.theta.clone().try_into().expect("nine parameters");
+    let (j, chi2, iterations, samples) = (oe.jacobian.clone(), oe.chi2, oe.iterations, oe.samples);
     let mut warnings: Vec<String> = start
         .warnings
         .iter()
@@ -345,12 +464,12 @@ pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settin
         ));
     }
     let fit =
-        Fit { params, stderr, identified, warnings, rmse: start.rmse, chi2, iterations, n_obs: r.len() };
+        Fit { params, stderr, identified, warnings, rmse: start.rmse, chi2, iterations, n_obs: 2 * samples };
     Ok(Refined {
         fit,
         segments: segs.len(),
         cost_per_sample_before: cost_before,
-        cost_per_sample: r.norm_squared() / (2.0 * samples as f64),
+        cost_per_sample: oe.cost_per_sample,
         samples,
     })
 }
@@ -358,15 +477,5 @@ pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settin
 /// The output-error cost per sample of a parameter vector, with every segment's
 /// initial state solved: what the refinement minimises (for checks and reports).
 pub fn cost_per_sample(rig: &BeltRig, signals: &[Signals], params: &Params, settings: &Settings) -> f64 {
-    let segs = segments(signals);
-    let samples: usize = segs.iter().map(|s| s.x.len()).sum();
-    let model = belt_model(rig, params);
-    let total: f64 = segs
-        .par_iter()
-        .map(|s| {
-            let n = solve_nuisance(&model, s, s.start, settings);
-            residuals(&model, s, &n, settings).iter().map(|r| r * r).sum::<f64>()
-        })
-        .sum();
-    total / (2.0 * samples as f64)
+    segments_cost(&belt_model(rig, params), &segments(signals), settings)
 }
