@@ -36,6 +36,7 @@ fn main() {
                 recordings: vec![rec],
                 rig: root.join("fixtures/models/si_rig.toml"),
                 stage: Stage::OutputError,
+                diagnose: false,
             };
             let id = identify(&o, &mut |_| {}).unwrap();
             let f = id.final_fit();

@@ -51,9 +51,11 @@ fn main() {
         assert_eq!(table.lines.len(), n);
         let run = |stage| {
             let t = Instant::now();
-            let id =
-                identify(&Options { recordings: vec![rec.clone()], rig: rig.clone(), stage }, &mut |_| {})
-                    .unwrap();
+            let id = identify(
+                &Options { recordings: vec![rec.clone()], rig: rig.clone(), stage, diagnose: false },
+                &mut |_| {},
+            )
+            .unwrap();
             (t.elapsed().as_secs_f64(), id)
         };
         let (ee, _) = run(Stage::EquationError);

@@ -266,6 +266,9 @@ pub struct IdentifyOptions {
     /// after the fit to the reconstructed force.
     #[arg(long, value_enum, default_value = "output-error")]
     pub method: MethodArg,
+    /// Skip tracing the residual to an effect the model lacks.
+    #[arg(long)]
+    pub no_diagnose: bool,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -296,7 +299,12 @@ pub fn identify(
         MethodArg::OutputError => crate::identify::Stage::OutputError,
     };
     let id = crate::identify::identify(
-        &crate::identify::Options { recordings: opts.recordings.clone(), rig: opts.rig.clone(), stage },
+        &crate::identify::Options {
+            recordings: opts.recordings.clone(),
+            rig: opts.rig.clone(),
+            stage,
+            diagnose: !opts.no_diagnose,
+        },
         progress,
     )?;
     progress("writing the report");

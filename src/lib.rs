@@ -9,6 +9,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod commands;
+pub mod diagnose;
 pub mod error;
 pub mod identify;
 pub mod io;

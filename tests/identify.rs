@@ -13,7 +13,12 @@ fn root() -> &'static Path {
 }
 
 fn run(recs: &[PathBuf], stage: Stage) -> Identified {
-    let opts = Options { recordings: recs.to_vec(), rig: root().join("fixtures/models/si_rig.toml"), stage };
+    let opts = Options {
+        recordings: recs.to_vec(),
+        rig: root().join("fixtures/models/si_rig.toml"),
+        stage,
+        diagnose: false,
+    };
     identify(&opts, &mut |_| {}).unwrap()
 }
 

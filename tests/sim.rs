@@ -99,7 +99,7 @@ fn run_block(settings: &Settings, duration: f64) -> sim::BeltTrajectory {
         t0: 0.0,
         duration,
         rate: Some(1000.0),
-        initial: Initial { x: 0.0, v: ANALYTIC.v_b, phi: 0.0, w: 0.0 },
+        initial: Initial { x: 0.0, v: ANALYTIC.v_b, ..Default::default() },
     };
     sim::simulate_belt(&ANALYTIC.model(), &run, settings, |_| {}).unwrap()
 }

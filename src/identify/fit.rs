@@ -40,6 +40,8 @@ pub struct Obs {
     pub f: f64,
     /// 1 / standard deviation of `f`.
     pub weight: f64,
+    /// Which slip phase (or breakaway) it belongs to, counted over all recordings.
+    pub phase: usize,
 }
 
 /// Friction magnitude `T_s(u) + mu0 dN` (unclamped) and its derivatives in the
@@ -141,10 +143,17 @@ pub struct Fit {
 pub fn fit(obs: &[Obs], prior: &Params) -> Result<Fit, String> {
     let n_pos = obs.iter().filter(|o| o.sign > 0.0 && o.u > 0.0).count();
     let n_neg = obs.iter().filter(|o| o.sign < 0.0 && o.u > 0.0).count();
+    let phases = |s: f64| {
+        let mut p: Vec<usize> = obs.iter().filter(|o| o.sign == s && o.u > 0.0).map(|o| o.phase).collect();
+        p.sort_unstable();
+        p.dedup();
+        p.len()
+    };
     let mut warnings = Vec::new();
-    // A branch needs several times more slip samples than it has parameters.
-    let pos = n_pos >= 10 * POS.len();
-    let neg = n_neg >= 10 * NEG.len();
+    // A branch needs several times more slip samples than it has parameters, from
+    // more than a handful of slip phases (a few reversals do not make a branch).
+    let pos = n_pos >= 10 * POS.len() && phases(1.0) >= 5;
+    let neg = n_neg >= 10 * NEG.len() && phases(-1.0) >= 5;
     if !pos && !neg {
         return Err(format!(
             "too few slip samples to fit a branch ({n_pos} with v_rel > 0, {n_neg} with v_rel < 0): \
@@ -334,7 +343,7 @@ mod tests {
             let u = 0.5 * (k as f64 / 2000.0).powi(2);
             let dn = 0.8 * (0.37 * k as f64).sin();
             for sign in [1.0, -1.0] {
-                let mut o = Obs { u, sign, dn, f: 0.0, weight: 1.0 };
+                let mut o = Obs { u, sign, dn, f: 0.0, weight: 1.0, phase: k / 20 };
                 o.f = predict(&TRUTH, &o);
                 obs.push(o);
             }
@@ -352,8 +361,14 @@ mod tests {
     fn one_branch_only_is_said() {
         let obs: Vec<Obs> = (0..500)
             .map(|k| {
-                let mut o =
-                    Obs { u: k as f64 / 1000.0, sign: -1.0, dn: (k as f64).cos(), f: 0.0, weight: 1.0 };
+                let mut o = Obs {
+                    u: k as f64 / 1000.0,
+                    sign: -1.0,
+                    dn: (k as f64).cos(),
+                    f: 0.0,
+                    weight: 1.0,
+                    phase: k / 20,
+                };
                 o.f = predict(&TRUTH, &o);
                 o
             })

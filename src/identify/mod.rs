@@ -36,6 +36,8 @@ pub struct Options {
     pub recordings: Vec<PathBuf>,
     pub rig: PathBuf,
     pub stage: Stage,
+    /// Trace the residual to a missing effect (issue 4); on by default on the command line.
+    pub diagnose: bool,
 }
 
 /// Everything an identify run found.
@@ -44,13 +46,22 @@ pub struct Identified {
     pub signals: Vec<Signals>,
     pub equation_error: Fit,
     pub refined: Option<refine::Refined>,
-    /// The exported model (from the last stage run).
-    pub model: ModelFile,
+    /// The base model (from the last stage run).
+    pub base_model: ModelFile,
     pub validations: Vec<Validation>,
+    /// What the diagnosis found, and the augmented model's validation.
+    pub diagnosis: Option<crate::diagnose::Diagnosis>,
+    pub augmented_model: Option<ModelFile>,
+    pub augmented_validations: Vec<Validation>,
     pub warnings: Vec<String>,
 }
 
 impl Identified {
+    /// The model a run exports: the augmented one when the diagnosis added an effect.
+    pub fn exported(&self) -> &ModelFile {
+        self.augmented_model.as_ref().unwrap_or(&self.base_model)
+    }
+
     /// The final parameter values and their standard errors.
     pub fn final_fit(&self) -> &Fit {
         self.refined.as_ref().map_or(&self.equation_error, |r| &r.fit)
@@ -76,11 +87,13 @@ pub fn belt_model(rig: &crate::model::BeltRig, p: &fit::Params) -> BeltModel {
 }
 
 /// Friction observations from a recording: its slip samples and its breakaways.
-pub fn observations(sig: &Signals, rig: &crate::model::BeltRig) -> Vec<Obs> {
+pub fn observations(sig: &Signals, rig: &crate::model::BeltRig, offset: usize) -> Vec<Obs> {
     // The force noise after the chain weights every sample; a noise-free recording
     // still leaves round-off, so the weight is bounded.
     let fscale = sig.f.iter().fold(0.0f64, |a, b| a.max(b.abs()));
     let weight = 1.0 / sig.info.sigma_f.max(1e-9 * fscale).max(f64::MIN_POSITIVE);
+    // The slip phase of a sample: how many stick phases began before it.
+    let phase = |i: usize| offset + sig.sticks.partition_point(|&(s, _)| s <= i);
     let mut obs: Vec<Obs> = sig
         .slip_samples()
         .into_iter()
@@ -90,6 +103,7 @@ pub fn observations(sig: &Signals, rig: &crate::model::BeltRig) -> Vec<Obs> {
             dn: sig.dn(rig, i),
             f: sig.f[i],
             weight,
+            phase: phase(i),
         })
         .collect();
     obs.extend(sig.breakaways().into_iter().map(|(i, sign)| Obs {
@@ -98,6 +112,7 @@ pub fn observations(sig: &Signals, rig: &crate::model::BeltRig) -> Vec<Obs> {
         dn: sig.dn(rig, i),
         f: sig.f[i],
         weight,
+        phase: phase(i),
     }));
     obs
 }
@@ -181,17 +196,33 @@ pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identi
         signals.push(sig);
     }
     progress("fitting the branches (equation error)");
-    let obs: Vec<Obs> = signals.iter().flat_map(|s| observations(s, &rig.rig)).collect();
+    let mut offset = 0;
+    let mut obs: Vec<Obs> = Vec::new();
+    for s in &signals {
+        obs.extend(observations(s, &rig.rig, offset));
+        offset += s.sticks.len() + 1;
+    }
     let mut equation_error = fit::fit(&obs, &[1.0; 9]).map_err(|e| {
         Error::Input(InputError { file: opts.rig.display().to_string(), line: None, field: None, message: e })
     })?;
     mirror_missing(&mut equation_error, &signals, &rig.rig);
     let settings = sim_settings();
+    // The refinement starts from the equation-error values, except that a velocity
+    // constant below the slowest slip the guarded samples saw is not something those
+    // samples could tell: it starts at that speed, where the motion can move it.
+    let mut start = equation_error.clone();
+    let mut slow: Vec<f64> = obs.iter().filter(|o| o.sign < 0.0 && o.u > 0.0).map(|o| o.u).collect();
+    slow.sort_by(f64::total_cmp);
+    if let Some(&u5) = slow.get(slow.len() / 20) {
+        let p = &mut start.params;
+        p[6] = p[6].max(u5);
+        p[7] = p[7].max(2.0 * p[6]);
+    }
     let refined = match opts.stage {
         Stage::EquationError => None,
         Stage::OutputError => {
             progress("refining through the simulator (output error)");
-            let mut r = refine::refine(&rig.rig, &signals, &equation_error, &settings)?;
+            let mut r = refine::refine(&rig.rig, &signals, &start, &settings)?;
             mirror_missing(&mut r.fit, &signals, &rig.rig);
             Some(r)
         }
@@ -202,7 +233,15 @@ pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identi
     progress("validating by simulation");
     let mut validations = Vec::new();
     for s in &signals {
-        validations.push(validate::validate(&model, s, &settings)?);
+        validations.push(validate::validate(&model, s, &settings));
+    }
+    for v in &validations {
+        if v.failed > 0 {
+            warnings.push(format!(
+                "{}: the simulator could not finish {} validation run(s) with this model",
+                v.recording, v.failed
+            ));
+        }
     }
     let stderr = NAMES
         .iter()
@@ -222,5 +261,47 @@ pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identi
             drive: None,
         },
     };
-    Ok(Identified { rig, signals, equation_error, refined, model, validations, warnings })
+    let (mut diagnosis, mut augmented_model, mut augmented_validations) = (None, None, Vec::new());
+    if opts.diagnose && opts.stage == Stage::OutputError {
+        progress("diagnosing the residual");
+        let misfit = refined.as_ref().map(|r| (r.cost_per_sample, r.samples));
+        let d =
+            crate::diagnose::diagnose(&rig.rig, &signals, &last.params, &last.identified, misfit, &settings)?;
+        if let Some(a) = &d.augmented {
+            for s in &signals {
+                augmented_validations.push(validate::validate(&a.model, s, &settings));
+            }
+            let mut mf = model.clone();
+            mf.model = Model::Belt(a.model.clone());
+            let names = NAMES.iter().map(|n| n.to_string()).chain(
+                crate::diagnose::effects::library()
+                    .into_iter()
+                    .find(|e| e.name() == a.effect)
+                    .map(|e| e.params().iter().map(|p| p.name.to_string()).collect::<Vec<_>>())
+                    .unwrap_or_default(),
+            );
+            // Effect parameters share names across effects (tau), so the file keys
+            // only the base parameters' standard errors.
+            mf.stderr = names
+                .zip(&a.fit.stderr)
+                .take(9)
+                .filter(|(_, s)| s.is_finite())
+                .map(|(n, s)| (n, *s))
+                .collect();
+            augmented_model = Some(mf);
+        }
+        diagnosis = Some(d);
+    }
+    Ok(Identified {
+        rig,
+        signals,
+        equation_error,
+        refined,
+        base_model: model,
+        validations,
+        diagnosis,
+        augmented_model,
+        augmented_validations,
+        warnings,
+    })
 }

@@ -28,8 +28,17 @@ pub struct Signals {
     /// Reconstructed friction force and relative velocity.
     pub f: Vec<f64>,
     pub v_rel: Vec<f64>,
+    /// Relative velocity from the short segmentation derivative of the raw displacement:
+    /// what tells stick, slip and its direction apart (the low-passed velocity rings
+    /// at every re-stick).
+    pub v_seg_rel: Vec<f64>,
     /// Stick phases as sample ranges [start, end).
     pub sticks: Vec<(usize, usize)>,
+    /// Distance slid since the start of the recording [m], and the stick phase (its
+    /// first sample) each stuck sample belongs to: the history `fade` and
+    /// `dwell_time` depend on.
+    pub s_dist: Vec<f64>,
+    pub stuck_from: Vec<Option<usize>>,
     /// The processing that produced them and the noise it leaves.
     pub info: Processing,
 }
@@ -143,9 +152,21 @@ pub fn reconstruct(rec: &Recording, rig: &RigFile) -> Result<Signals> {
         savgol::savgol_filter(&rec.x, seg_window, 2, 1, rec.dt).map_err(|e| sig_err(rec, "derivative", e))?;
     let w3 = seg_window as f64;
     let sigma_seg = nf_x.sigma * (12.0 / (w3 * (w3 * w3 - 1.0))).sqrt() / rec.dt;
-    let stick_threshold = (4.0 * sigma_seg).max(1e-3 * rec.v_b.abs());
     let seg_rel: Vec<f64> = v_seg.iter().map(|v| v - rec.v_b).collect();
+    let stick_threshold = stick_threshold(&seg_rel, sigma_seg, rec.v_b);
     let sticks = stick_phases(&seg_rel, stick_threshold, seg_window);
+    let mut stuck_from = vec![None; n];
+    for &(a, b) in &sticks {
+        for slot in &mut stuck_from[a..b] {
+            *slot = Some(a);
+        }
+    }
+    let mut s_dist = vec![0.0; n];
+    for i in 1..n {
+        let slid =
+            if stuck_from[i].is_some() { 0.0 } else { 0.5 * (v_rel[i].abs() + v_rel[i - 1].abs()) * rec.dt };
+        s_dist[i] = s_dist[i - 1] + slid;
+    }
     // The low-pass spreads a transition over about a quarter period of its cutoff.
     let guard = half + (fs / (4.0 * cutoff)).ceil() as usize;
     Ok(Signals {
@@ -164,6 +185,9 @@ pub fn reconstruct(rec: &Recording, rig: &RigFile) -> Result<Signals> {
         w,
         f,
         v_rel,
+        v_seg_rel: seg_rel,
+        s_dist,
+        stuck_from,
         sticks,
         info: Processing {
             cutoff_hz: cutoff,
@@ -194,6 +218,26 @@ pub fn segmentation_window(sigma: f64, dt: f64, v_b: f64) -> usize {
         w += 2;
     }
     w
+}
+
+/// |v_rel| below which the block counts as stuck: four standard deviations of the
+/// velocity in stick. That is the noise of the derivative, unless the stick cluster is
+/// wider (a belt whose speed varies moves the stuck block with it): its spread is read
+/// robustly (median absolute deviation) from the samples within a quarter of the belt
+/// speed of zero, where stick dominates. Never below a thousandth of the belt speed,
+/// and never above a tenth: a block off the belt speed by more is not stuck.
+fn stick_threshold(v_rel: &[f64], sigma: f64, v_b: f64) -> f64 {
+    let mut near: Vec<f64> = v_rel.iter().filter(|v| v.abs() < 0.25 * v_b.abs()).copied().collect();
+    let spread = if near.len() > 20 {
+        near.sort_by(f64::total_cmp);
+        let med = near[near.len() / 2];
+        let mut dev: Vec<f64> = near.iter().map(|v| (v - med).abs()).collect();
+        dev.sort_by(f64::total_cmp);
+        1.4826 * dev[dev.len() / 2]
+    } else {
+        0.0
+    };
+    (4.0 * sigma.max(spread)).max(1e-3 * v_b.abs()).min(0.1 * v_b.abs())
 }
 
 /// Runs of `|v_rel| < threshold` at least `min_len` long: shorter runs are passages
@@ -244,6 +288,19 @@ impl Signals {
             .filter(|&&(s, e)| s > 0 && e + 1 < n)
             .map(|&(_, e)| (e - 1, self.v_rel[(e + self.info.window / 2).min(n - 1)].signum()))
             .collect()
+    }
+
+    /// Whether samples `a..=b` slip with v_rel > 0 and with v_rel < 0 for at least a
+    /// segmentation window each (shorter excursions are noise or ringing).
+    pub fn slip_directions(&self, a: usize, b: usize) -> [bool; 2] {
+        let min_run = self.info.segmentation_window;
+        [1.0, -1.0].map(|sign| {
+            let mut run = 0;
+            self.v_seg_rel[a..=b].iter().any(|v| {
+                run = if sign * v > self.info.stick_threshold { run + 1 } else { 0 };
+                run >= min_run
+            })
+        })
     }
 
     /// Normal-force change `dN = k3 y + c2 w` at sample i.

@@ -36,12 +36,15 @@ pub(crate) struct Segment {
     t0: f64,
     dt: f64,
     v_b: f64,
-    x: Vec<f64>,
+    pub(crate) x: Vec<f64>,
     y: Vec<f64>,
     sx: f64,
     sy: f64,
     /// Initial x, y, w taken from the filtered signals.
     start: [f64; 3],
+    /// Distance slid before the segment and time already stuck at its start.
+    slid: f64,
+    stuck_for: f64,
     /// Scales of x, y, w for the finite differences.
     scale: [f64; 3],
     /// Whether the segment slips with v_rel > 0 and with v_rel < 0 (a reversal makes
@@ -79,8 +82,10 @@ impl Segment {
             sx,
             sy,
             start: [s.x[a], s.y[a], s.w[a]],
+            slid: s.s_dist[a],
+            stuck_for: s.stuck_from[a].map_or(0.0, |from| (a - from) as f64 * s.dt),
             scale: [xscale.max(sx), yscale.max(sy), (yscale / s.dt).max(s.v_b.abs())],
-            slips: [1.0, -1.0].map(|sign| s.v_rel[a..=b].iter().any(|v| sign * v > s.info.stick_threshold)),
+            slips: s.slip_directions(a, b),
         }
     }
 }
@@ -119,10 +124,20 @@ fn residuals(model: &BeltModel, seg: &Segment, nuis: &[f64; 3], settings: &Setti
         t0: seg.t0,
         duration: (seg.x.len() - 1) as f64 * seg.dt,
         rate: Some(1.0 / seg.dt),
-        initial: Initial { x: nuis[0], v: seg.v_b, phi: nuis[1] / r, w: nuis[2] },
+        initial: Initial {
+            x: nuis[0],
+            v: seg.v_b,
+            phi: nuis[1] / r,
+            w: nuis[2],
+            s: seg.slid,
+            stuck_for: seg.stuck_for,
+        },
     };
     let n = seg.x.len();
-    match sim::simulate_belt(model, &run, settings, |_| {}) {
+    // A cycle takes a few hundred steps; a trial model that needs a thousand times
+    // more (a branch gone stiff) is refused quickly rather than integrated slowly.
+    let bounded = settings.clone().with_max_steps(100 * n as u64 + 100_000).expect("positive");
+    match sim::simulate_belt(model, &run, &bounded, |_| {}) {
         Ok(tr) if tr.x.len() >= n => {
             let mut out = Vec::with_capacity(2 * n);
             for i in 0..n {
@@ -211,7 +226,7 @@ pub enum Transform {
 }
 
 impl Transform {
-    fn to_z(self, v: f64) -> f64 {
+    fn z(self, v: f64) -> f64 {
         match self {
             Transform::Log => v.max(1e-300).ln(),
             Transform::Logit => {
@@ -221,7 +236,7 @@ impl Transform {
             Transform::Identity => v,
         }
     }
-    fn from_z(self, z: f64) -> f64 {
+    fn value(self, z: f64) -> f64 {
         match self {
             Transform::Log => z.exp(),
             Transform::Logit => 1.0 / (1.0 + (-z).exp()),
@@ -251,15 +266,12 @@ impl Space<'_> {
     fn params(&self, z: &DVector<f64>) -> Vec<f64> {
         let mut p = self.theta.clone();
         for (k, &i) in self.free.iter().enumerate() {
-            p[i] = self.transform[i].from_z(z[k]);
+            p[i] = self.transform[i].value(z[k]);
         }
         p
     }
     fn z0(&self) -> DVector<f64> {
-        DVector::from_iterator(
-            self.free.len(),
-            self.free.iter().map(|&i| self.transform[i].to_z(self.theta[i])),
-        )
+        DVector::from_iterator(self.free.len(), self.free.iter().map(|&i| self.transform[i].z(self.theta[i])))
     }
 }
 
@@ -425,21 +437,48 @@ pub(crate) fn segments_cost(model: &BeltModel, segs: &[Segment], settings: &Sett
     total / (2.0 * samples.max(1) as f64)
 }
 
-/// Refine the equation-error fit through the simulator.
-pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settings) -> Result<Refined> {
-    // A segment that slips on a branch the data do not identify cannot be fitted by
-    // any value of the free parameters: it is left out.
-    let known = [start.identified[0], start.identified[3]];
+/// Which branches the output-error fit can use: those the equation-error fit
+/// identified, and those that at least five cycles slip on (a reversal that the
+/// guarded equation-error samples miss still shows in the motion).
+pub(crate) fn branch_support(signals: &[Signals], identified: &[bool; 9]) -> [bool; 2] {
+    let all = segments(signals);
+    let count = |k: usize| all.iter().filter(|s| s.slips[k]).count();
+    [identified[0] || count(0) >= 5, identified[3] || count(1) >= 5]
+}
+
+/// The free parameters of the output-error fit: the identified ones, and every
+/// parameter of a branch the cycles exercise.
+pub(crate) fn free_parameters(signals: &[Signals], identified: &[bool; 9]) -> Vec<usize> {
+    let known = branch_support(signals, identified);
+    (0..9)
+        .filter(|&i| {
+            identified[i]
+                || (i < 3 && known[0] && !identified[0])
+                || ((3..8).contains(&i) && known[1] && !identified[3])
+        })
+        .collect()
+}
+
+/// The segments of the recordings that a model with the supported branches can fit: a
+/// segment that slips on a branch no data support cannot be fitted by any value of the
+/// free parameters, so it is left out (and counted).
+pub(crate) fn fittable_segments(signals: &[Signals], identified: &[bool; 9]) -> (Vec<Segment>, usize) {
+    let known = branch_support(signals, identified);
     let fittable = |s: &Segment| (known[0] || !s.slips[0]) && (known[1] || !s.slips[1]);
     let all = segments(signals);
     let dropped = all.iter().filter(|s| !fittable(s)).count();
-    let segs: Vec<Segment> = all.into_iter().filter(fittable).collect();
+    (all.into_iter().filter(fittable).collect(), dropped)
+}
+
+/// Refine the equation-error fit through the simulator.
+pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settings) -> Result<Refined> {
+    let (segs, dropped) = fittable_segments(signals, &start.identified);
     if segs.is_empty() {
         return Err(crate::Error::Usage(
             "no cycle to refine on: every cycle slips on a branch that is not identified".into(),
         ));
     }
-    let free: Vec<usize> = (0..9).filter(|&i| start.identified[i]).collect();
+    let free = free_parameters(signals, &start.identified);
     let build = |p: &[f64]| belt_model(rig, p.try_into().expect("nine parameters"));
     let space = Space {
         theta: start.params.to_vec(),
@@ -458,6 +497,12 @@ pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settin
         .cloned()
         .collect();
     let (stderr, identified) = super::fit::uncertainty(&j, chi2, &free, &params, &mut warnings);
+    // A branch the motion identified after all is no longer reported missing.
+    let stale = |w: &String| {
+        (identified[0] && w.starts_with("T+ is not identified"))
+            || (identified[3] && w.starts_with("T- is not identified"))
+    };
+    warnings.retain(|w| !stale(w));
     if dropped > 0 {
         warnings.push(format!(
             "{dropped} cycle(s) left out of the output-error refinement: they reverse into a branch the data do not identify"

@@ -102,8 +102,10 @@ pub struct Validation {
     pub long_nrmse_v: f64,
     pub measured: Cycles,
     pub simulated: Cycles,
-    /// Cycles scored by the short-horizon error.
+    /// Cycles scored by the short-horizon error, and runs the simulator could not finish
+    /// (the model cannot run from that state: a finding, not a crash).
     pub horizons: usize,
+    pub failed: usize,
     #[serde(skip)]
     pub long: BeltTrajectory,
     /// The short-horizon predictions, as (first sample, x, v) per cycle.
@@ -112,11 +114,7 @@ pub struct Validation {
 }
 
 /// Simulate `model` against the recording `sig`.
-pub fn validate(
-    model: &BeltModel,
-    sig: &Signals,
-    settings: &Settings,
-) -> Result<Validation, crate::SimError> {
+pub fn validate(model: &BeltModel, sig: &Signals, settings: &Settings) -> Validation {
     let n = sig.t.len();
     let rate = 1.0 / sig.dt;
     let r = model.rig.r;
@@ -129,7 +127,7 @@ pub fn validate(
     let first = sig.sticks[0];
     let [x0, y0, w0] = state_at(first);
     let start = first.0;
-    let initial = Initial { x: x0, v: sig.v_b, phi: y0 / r, w: w0 };
+    let initial = Initial { x: x0, v: sig.v_b, phi: y0 / r, w: w0, s: sig.s_dist[start], stuck_for: 0.0 };
     let run = BeltRun {
         v_b: sig.v_b,
         t0: sig.t[start],
@@ -137,7 +135,11 @@ pub fn validate(
         rate: Some(rate),
         initial,
     };
-    let long = sim::simulate_belt(model, &run, settings, |_| {})?;
+    let mut failed = 0;
+    let long = sim::simulate_belt(model, &run, settings, |_| {}).unwrap_or_else(|_| {
+        failed += 1;
+        BeltTrajectory::default()
+    });
     let (mut lx, mut lv) = (Score::default(), Score::default());
     for (k, i) in (start..n).enumerate().take(long.x.len()) {
         lx.add(sig.x_meas[i], long.x[k]);
@@ -149,7 +151,7 @@ pub fn validate(
     for w in sig.sticks.windows(2) {
         let (s0, s1) = (w[0].0, w[1].0);
         let [x0, y0, w0] = state_at(w[0]);
-        let init = Initial { x: x0, v: sig.v_b, phi: y0 / r, w: w0 };
+        let init = Initial { x: x0, v: sig.v_b, phi: y0 / r, w: w0, s: sig.s_dist[s0], stuck_for: 0.0 };
         let run = BeltRun {
             v_b: sig.v_b,
             t0: sig.t[s0],
@@ -157,7 +159,10 @@ pub fn validate(
             rate: Some(rate),
             initial: init,
         };
-        let tr = sim::simulate_belt(model, &run, settings, |_| {})?;
+        let Ok(tr) = sim::simulate_belt(model, &run, settings, |_| {}) else {
+            failed += 1;
+            continue;
+        };
         for (k, i) in (s0..s1).enumerate().take(tr.x.len()) {
             sx.add(sig.x_meas[i], tr.x[k]);
             sv.add(sig.v[i], tr.v[k]);
@@ -166,7 +171,7 @@ pub fn validate(
     }
     let measured = cycles(&sig.x[start..], &shift(&sig.sticks, start), sig.dt);
     let simulated = cycles(&long.x, &sim_sticks(&long.mode), sig.dt);
-    Ok(Validation {
+    Validation {
         recording: sig.name.clone(),
         nrmse_x: sx.nrmse(),
         nrmse_v: sv.nrmse(),
@@ -177,9 +182,10 @@ pub fn validate(
         measured,
         simulated,
         horizons: short.len(),
+        failed,
         long,
         short,
-    })
+    }
 }
 
 fn shift(sticks: &[(usize, usize)], start: usize) -> Vec<(usize, usize)> {

@@ -210,7 +210,9 @@ fn first_violation(mf: &ModelFile) -> Option<Violation> {
         checks.add("simulation.rate", v, POSITIVE);
     }
     if let Some(i) = &s.initial {
-        for (k, v) in [("x", i.x), ("v", i.v), ("phi", i.phi), ("w", i.w)] {
+        for (k, v) in
+            [("x", i.x), ("v", i.v), ("phi", i.phi), ("w", i.w), ("s", i.s), ("stuck_for", i.stuck_for)]
+        {
             checks.add(&format!("simulation.initial.{k}"), v, ANY);
         }
     }

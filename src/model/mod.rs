@@ -297,6 +297,12 @@ pub struct Initial {
     pub phi: f64,
     #[serde(default)]
     pub w: f64,
+    /// Distance slid before the start [m] (what `fade` has consumed).
+    #[serde(default)]
+    pub s: f64,
+    /// How long a block that starts stuck has been stuck [s] (for `dwell_time`).
+    #[serde(default)]
+    pub stuck_for: f64,
 }
 
 /// Settings of a simulation run kept with a model (`simulate` flags override them).

@@ -12,7 +12,8 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// The fixed file names of a report (figures per recording come in addition).
-pub const FILES: [&str; 5] = ["model.toml", "summary.json", "report.md", "friction.png", "residual.png"];
+pub const FILES: [&str; 6] =
+    ["model.toml", "model_base.toml", "summary.json", "report.md", "friction.png", "residual.png"];
 
 /// What was written.
 #[derive(Debug)]
@@ -24,37 +25,86 @@ pub struct Written {
 /// RMSE [N] of the reconstructed friction force against a parameter vector, over the
 /// slip samples and breakaways of every recording.
 pub fn friction_rmse(id: &Identified, p: &crate::identify::fit::Params) -> f64 {
-    let obs: Vec<Obs> = id.signals.iter().flat_map(|s| observations(s, &id.rig.rig)).collect();
+    let obs: Vec<Obs> = id.signals.iter().flat_map(|s| observations(s, &id.rig.rig, 0)).collect();
     (obs.iter().map(|o| (o.f - predict(p, o)).powi(2)).sum::<f64>() / obs.len().max(1) as f64).sqrt()
 }
 
-fn model_json(id: &Identified, fit: &Fit) -> serde_json::Value {
-    let n = id.validations.len().max(1) as f64;
-    let mean =
-        |f: fn(&crate::identify::validate::Validation) -> f64| id.validations.iter().map(f).sum::<f64>() / n;
-    let stderr: serde_json::Map<String, serde_json::Value> = NAMES
-        .iter()
-        .zip(fit.stderr)
-        .map(|(k, s)| (k.to_string(), if s.is_finite() { json!(s) } else { json!(null) }))
-        .collect();
+/// The error measures of one model: short-horizon and long NRMSE and fit, friction and
+/// breakaway RMSE (its friction law on the measured states), cycle statistics.
+fn measures(
+    id: &Identified,
+    model: &crate::model::BeltModel,
+    vals: &[crate::identify::validate::Validation],
+) -> serde_json::Value {
+    let n = vals.len().max(1) as f64;
+    let mean = |f: fn(&crate::identify::validate::Validation) -> f64| vals.iter().map(f).sum::<f64>() / n;
+    let r = crate::diagnose::residuals::residuals(model, &id.signals);
     json!({
-        "params": named(&fit.params),
-        "stderr": stderr,
-        "identified": NAMES.iter().zip(fit.identified).map(|(k, i)| (k.to_string(), json!(i))).collect::<serde_json::Map<_, _>>(),
         "nrmse_x": mean(|v| v.nrmse_x),
         "nrmse_v": mean(|v| v.nrmse_v),
         "fit_x": mean(|v| v.fit_x),
         "fit_v": mean(|v| v.fit_v),
         "long_nrmse_x": mean(|v| v.long_nrmse_x),
         "long_nrmse_v": mean(|v| v.long_nrmse_v),
-        "friction_rmse": friction_rmse(id, &fit.params),
+        "friction_rmse": r.friction_rmse,
+        "breakaway_rmse": r.breakaway_rmse,
+        "cycles": vals.iter().map(|v| json!({"recording": v.recording, "measured": v.measured, "simulated": v.simulated})).collect::<Vec<_>>(),
     })
+}
+
+fn model_json(id: &Identified, fit: &Fit) -> serde_json::Value {
+    let stderr: serde_json::Map<String, serde_json::Value> = NAMES
+        .iter()
+        .zip(fit.stderr)
+        .map(|(k, s)| (k.to_string(), if s.is_finite() { json!(s) } else { json!(null) }))
+        .collect();
+    let model = crate::identify::belt_model(&id.rig.rig, &fit.params);
+    let mut j = measures(id, &model, &id.validations);
+    j["params"] = json!(named(&fit.params));
+    j["stderr"] = json!(stderr);
+    j["identified"] = json!(NAMES
+        .iter()
+        .zip(fit.identified)
+        .map(|(k, i)| (k.to_string(), json!(i)))
+        .collect::<serde_json::Map<_, _>>());
+    j
+}
+
+/// The augmented model: base and effect parameters, and the same measures.
+fn augmented_json(id: &Identified, a: &crate::diagnose::Augmented) -> serde_json::Value {
+    let lib = crate::diagnose::effects::library();
+    let e = lib.iter().find(|e| e.name() == a.effect).expect("a library effect");
+    let mut params = named(&a.base);
+    let mut stderr: serde_json::Map<String, serde_json::Value> = NAMES
+        .iter()
+        .zip(&a.fit.stderr)
+        .map(|(k, s)| (k.to_string(), if s.is_finite() { json!(s) } else { json!(null) }))
+        .collect();
+    for (k, p) in e.params().iter().enumerate() {
+        let key = format!("{}.{}", a.effect, p.name);
+        params.insert(key.clone(), a.fit.theta[9 + k]);
+        let s = a.fit.stderr[9 + k];
+        stderr.insert(key, if s.is_finite() { json!(s) } else { json!(null) });
+    }
+    let mut j = measures(id, &a.model, &id.augmented_validations);
+    j["params"] = json!(params);
+    j["stderr"] = json!(stderr);
+    j["effect"] = json!(a.effect);
+    j
 }
 
 /// The summary: MODEL.md §4's fields and what the run measured on the way.
 pub fn summary(id: &Identified) -> serde_json::Value {
     let fit = id.final_fit();
     let base = model_json(id, fit);
+    let diag = id.diagnosis.as_ref();
+    let augmented = diag
+        .and_then(|d| d.augmented.as_ref())
+        .map(|a| augmented_json(id, a))
+        .unwrap_or_else(|| base.clone());
+    let effects: Vec<serde_json::Value> = diag
+        .map(|d| d.rounds[0].candidates.iter().map(|c| serde_json::to_value(c).expect("json")).collect())
+        .unwrap_or_default();
     let recordings: Vec<serde_json::Value> = id
         .signals
         .iter()
@@ -69,9 +119,14 @@ pub fn summary(id: &Identified) -> serde_json::Value {
     json!({
         "stage": if id.refined.is_some() { "output-error" } else { "equation-error" },
         "base": base,
-        "augmented": base,
-        "effects": [],
-        "selected_effect": null,
+        "augmented": augmented,
+        "effects": effects,
+        "selected_effect": diag.and_then(|d| d.selected.clone()),
+        "diagnosis": diag.map(|d| json!({
+            "ran": true,
+            "rounds": d.rounds,
+            "left_after": d.rounds.get(1).map(|r| r.candidates.iter().filter(|c| c.z > crate::diagnose::Z_SCREEN).map(|c| c.name.clone()).collect::<Vec<_>>()),
+        })),
         "equation_error": {
             "params": named(&id.equation_error.params),
             "friction_rmse": friction_rmse(id, &id.equation_error.params),
@@ -104,7 +159,17 @@ pub fn write(out: &Path, id: &Identified) -> Result<Written> {
         id.signals.iter().map(|s| s.file.as_str()).collect::<Vec<_>>().join(", "),
         if id.refined.is_some() { "output-error" } else { "equation-error" }
     );
-    put("model.toml", format!("{header}{}", to_toml(&id.model)).as_bytes())?;
+    put("model.toml", format!("{header}{}", to_toml(id.exported())).as_bytes())?;
+    if id.augmented_model.is_some() {
+        put(
+            "model_base.toml",
+            format!(
+                "{header}# The base model, before the diagnosis added an effect.\n{}",
+                to_toml(&id.base_model)
+            )
+            .as_bytes(),
+        )?;
+    }
     let summary = summary(id);
     put("summary.json", serde_json::to_string_pretty(&summary).expect("json").as_bytes())?;
     let mut figures = vec![friction_figure(out, id)?, residual_figure(out, id)?];
@@ -239,39 +304,39 @@ fn friction_figure(out: &Path, id: &Identified) -> Result<PathBuf> {
     Ok(path)
 }
 
-/// The friction residual (reconstructed minus fitted) against time and against v_rel.
+/// The friction residual (reconstructed minus the model's law on the measured states)
+/// against time and against v_rel, for the base model and, if the diagnosis added an
+/// effect, the augmented one: the winning signature before and after.
 fn residual_figure(out: &Path, id: &Identified) -> Result<PathBuf> {
-    let p = id.final_fit().params;
-    let (mut t, mut vr, mut res) = (Vec::new(), Vec::new(), Vec::new());
-    let mut offset = 0.0;
-    for s in &id.signals {
-        for i in s.slip_samples() {
-            let o = Obs {
-                u: s.v_rel[i].abs(),
-                sign: s.v_rel[i].signum(),
-                dn: s.dn(&id.rig.rig, i),
-                f: s.f[i],
-                weight: 1.0,
-            };
-            t.push(offset + s.t[i]);
-            vr.push(s.v_rel[i]);
-            res.push(o.f - predict(&p, &o));
-        }
-        offset += s.t[s.t.len() - 1] - s.t[0];
+    let base = crate::identify::belt_model(&id.rig.rig, &id.final_fit().params);
+    let series = |m: &crate::model::BeltModel| {
+        let r = crate::diagnose::residuals::residuals(m, &id.signals);
+        let t: Vec<f64> = r.slip.iter().map(|s| s.t).collect();
+        let v: Vec<f64> = r.slip.iter().map(|s| s.sign * s.u).collect();
+        let e: Vec<f64> = r.slip.iter().map(|s| s.resid).collect();
+        (t, v, e)
+    };
+    let (tb, vb, eb) = series(&base);
+    let aug = id.diagnosis.as_ref().and_then(|d| d.augmented.as_ref()).map(|a| series(&a.model));
+    let mut over_t = vec![Series::dots(&tb, &eb, MEASURED, "base model")];
+    let mut over_v = vec![Series::dots(&vb, &eb, MEASURED, "base model")];
+    if let Some((ta, va, ea)) = &aug {
+        over_t.push(Series::dots(ta, ea, SIMULATED, "with the effect found"));
+        over_v.push(Series::dots(va, ea, SIMULATED, "with the effect found"));
     }
     let panels = vec![
         Panel {
             title: "friction residual in slip (recordings end to end)".into(),
             x_label: "t [s]",
             y_label: "F - F_model [N]",
-            series: vec![Series::dots(&t, &res, MEASURED, "residual")],
+            series: over_t,
             monotone_x: false,
         },
         Panel {
             title: "against relative velocity".into(),
             x_label: "v_rel [m/s]",
             y_label: "F - F_model [N]",
-            series: vec![Series::dots(&vr, &res, MEASURED, "residual")],
+            series: over_v,
             monotone_x: false,
         },
     ];

@@ -86,6 +86,8 @@ pub struct BeltSystem {
     /// The static values T+(0) and T-(0) at preload, computed once.
     static_pos: f64,
     static_neg: f64,
+    /// How long the block has been stuck when a run starts stuck [s].
+    pub stuck_for: f64,
 }
 
 impl BeltSystem {
@@ -96,7 +98,7 @@ impl BeltSystem {
         let r = &model.rig;
         let spring = r.k1 * v_b.abs() * (r.m / r.k1).sqrt();
         let f_scale = static_pos.max(static_neg).max(if spring > 0.0 { spring } else { 1.0 } * 1e-6);
-        BeltSystem { model, v_b, f_scale, static_pos, static_neg }
+        BeltSystem { model, v_b, f_scale, static_pos, static_neg, stuck_for: 0.0 }
     }
 
     /// Belt velocity and its first two derivatives at `t`.
@@ -182,16 +184,21 @@ impl BeltSystem {
             let slope = (tp.ts_p - tp.tmin_p) / tp.vmax_p;
             return if mode.past_vmax { (tp.tmin_p, 0.0) } else { (tp.ts_p - slope * u, -slope) };
         }
-        let t = self.model.branch(sign, u);
+        // Beyond u = 0 (the far side of the switching surface, reached only inside a
+        // step) the branch continues as its tangent: smooth, and finite whatever the
+        // parameters (exp(-u/t1) would overflow for a tiny t1).
+        let uc = u.max(0.0);
+        let t = self.model.branch(sign, uc);
         let slope = if sign > 0.0 {
             let s = self.model.effects.stribeck.as_ref().expect("T+ is linear or Stribeck");
-            let q = (u.abs() / s.vs).powf(s.delta);
-            -(s.ts - s.tc) * (-q).exp() * s.delta * q / u.abs().max(f64::MIN_POSITIVE) * u.signum()
+            let ue = uc.max(1e-9 * s.vs);
+            let q = (ue / s.vs).powf(s.delta);
+            -(s.ts - s.tc) * (-q).exp() * s.delta * q / ue
         } else {
             let tm = &self.model.friction.t_minus;
-            -tm.a1 / tm.t1 * (-u / tm.t1).exp() - tm.a2 / tm.t2 * (-u / tm.t2).exp()
+            -tm.a1 / tm.t1 * (-uc / tm.t1).exp() - tm.a2 / tm.t2 * (-uc / tm.t2).exp()
         };
-        (t, slope)
+        (if u < 0.0 { t + slope * u } else { t }, slope)
     }
 
     /// `T + mu0 dN` in slip, unclamped: the friction magnitude while in contact.
@@ -432,9 +439,13 @@ impl HybridSystem<DIM> for BeltSystem {
         } else if v_rel < 0.0 {
             Phase::SlipNeg
         } else {
-            self.classify_at_rest(x, x[T], 0)
+            self.classify_at_rest(x, x[T] - self.stuck_for, 0)
         };
-        self.enter(phase, x, x[T])
+        let mut mode = self.enter(phase, x, x[T]);
+        if phase == Phase::Stick {
+            mode.since = x[T] - self.stuck_for;
+        }
+        mode
     }
 
     fn scales(&self) -> [f64; DIM] {

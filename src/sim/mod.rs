@@ -104,14 +104,16 @@ pub fn simulate_belt(
     settings: &Settings,
     progress: impl FnMut(f64),
 ) -> Result<BeltTrajectory, SimError> {
-    let sys = belt::BeltSystem::new(model.clone(), run.v_b);
     let i = &run.initial;
+    let mut sys = belt::BeltSystem::new(model.clone(), run.v_b);
+    sys.stuck_for = i.stuck_for.max(0.0);
     let mut x0 = [0.0; belt::DIM];
     x0[belt::T] = run.t0;
     x0[belt::X] = i.x;
     x0[belt::V] = i.v;
     x0[belt::Y] = i.phi * model.rig.r;
     x0[belt::W] = i.w;
+    x0[belt::S] = i.s;
     let grid = run.rate.map(|r| Grid { t0: run.t0, dt: 1.0 / r });
     let mut rec = BeltRecorder { sys: &sys, out: BeltTrajectory::default(), progress };
     let stats = hybrid::run(&sys, x0, run.t0 + run.duration, grid, settings, &mut rec)?;

@@ -49,8 +49,9 @@ put("header_only.csv", header + "\n")
 put("only_comments.csv", "# nothing recorded\n# at all\n")
 put("duplicate_column.csv", "t,x,x\n" + "\n".join(good[:20]) + "\n")
 put("not_utf8.csv", b"t,x,phi\n0,\xff\xfe,0\n", "wb")
-# A recording with no stick phase: the block oscillates but never moves with the belt.
-put("no_stick.csv", "t,x,phi\n" + "\n".join(f"{k / 1000},{0.004 * math.sin(2 * math.pi * 5 * k / 1000)},{0.01 * math.sin(2 * math.pi * 3 * k / 1000)}" for k in range(3000)) + "\n")
+# A recording with no stick phase: the block oscillates at up to 0.05 m/s and never
+# reaches the belt speed of 0.13 m/s.
+put("no_stick.csv", "t,x,phi\n" + "\n".join(f"{k / 1000},{0.0016 * math.sin(2 * math.pi * 5 * k / 1000)},{0.01 * math.sin(2 * math.pi * 3 * k / 1000)}" for k in range(3000)) + "\n")
 # Too short for a stick-slip cycle: the first 0.45 s (two stick phases).
 put("too_short.csv", rec(data[:450]))
 # Rig files: the SI rig with one fault each.

@@ -1,0 +1,350 @@
+//! The effect library: each effect of MODEL.md §2 is one value that knows its name, its
+//! parameters (how each is fitted, and a start read from the residuals), how it enters
+//! the model (and so the simulator), and the residual signature it predicts. A new
+//! effect is a new value in [`library`]; the diagnosis knows none of them by name.
+
+use super::residuals::Residuals;
+use super::stats::{normal_isf, regression_z};
+use crate::identify::refine::Transform;
+use crate::model::*;
+
+/// One parameter of an effect.
+#[derive(Clone, Copy, Debug)]
+pub struct Param {
+    pub name: &'static str,
+    pub transform: Transform,
+}
+
+const fn pos(name: &'static str) -> Param {
+    Param { name, transform: Transform::Log }
+}
+
+/// What the residuals say about an effect: how strongly its signature shows (a
+/// z-score: large means the base model misses it) and where its parameters start.
+#[derive(Clone, Debug)]
+pub struct Signature {
+    pub z: f64,
+    pub detail: String,
+    pub start: Vec<f64>,
+}
+
+impl Signature {
+    fn none(why: &str, start: Vec<f64>) -> Signature {
+        Signature { z: 0.0, detail: why.into(), start }
+    }
+}
+
+pub trait Effect: Sync + Send {
+    /// The name used in every file (MODEL.md §2).
+    fn name(&self) -> &'static str;
+    fn params(&self) -> &'static [Param];
+    /// Base parameters the effect takes over (held fixed while it is fitted).
+    fn replaces(&self) -> &'static [usize] {
+        &[]
+    }
+    /// Switch the effect on in `model` with values `v` (in the order of `params`).
+    fn apply(&self, model: &mut BeltModel, v: &[f64]);
+    /// The residual signature this effect predicts, tested on the base model's residuals.
+    fn signature(&self, model: &BeltModel, r: &Residuals) -> Signature;
+    /// Starts to try for the fit: the signature's, and for a time or length constant
+    /// that the residual only roughly pins, the same a decade apart around it.
+    fn starts(&self, sig: &Signature) -> Vec<Vec<f64>> {
+        vec![sig.start.clone()]
+    }
+}
+
+/// `sig.start` with entry `k` scaled by 1/3 and 3 beside it.
+fn spread(sig: &Signature, k: usize) -> Vec<Vec<f64>> {
+    [1.0, 1.0 / 3.0, 3.0]
+        .iter()
+        .map(|f| {
+            let mut v = sig.start.clone();
+            v[k] *= f;
+            v
+        })
+        .collect()
+}
+
+/// Every effect the diagnosis can trace.
+pub fn library() -> Vec<Box<dyn Effect>> {
+    vec![
+        Box::new(StribeckEffect),
+        Box::new(DwellEffect),
+        Box::new(MemoryEffect),
+        Box::new(FadeEffect),
+        Box::new(RippleEffect),
+        Box::new(PivotEffect),
+    ]
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// `stribeck`: the linear branch curved. Signature: curvature of the slip residual
+/// against u on T+ (the u^2 term, beside the line, of the residual's regression).
+struct StribeckEffect;
+impl Effect for StribeckEffect {
+    fn name(&self) -> &'static str {
+        "stribeck"
+    }
+    fn params(&self) -> &'static [Param] {
+        const P: [Param; 4] = [pos("Tc"), pos("Ts"), pos("vs"), pos("delta")];
+        &P
+    }
+    fn replaces(&self) -> &'static [usize] {
+        &[0, 1, 2]
+    }
+    fn apply(&self, m: &mut BeltModel, v: &[f64]) {
+        m.effects.stribeck = Some(Stribeck { tc: v[0], ts: v[1], vs: v[2], delta: v[3] });
+    }
+    fn signature(&self, m: &BeltModel, r: &Residuals) -> Signature {
+        let tp = &m.friction.t_plus;
+        let start = vec![tp.tmin_p, tp.ts_p, tp.vmax_p / 3.0, 1.5];
+        let s: Vec<_> = r.slip.iter().filter(|s| s.sign > 0.0).collect();
+        if s.len() < 30 {
+            return Signature::none("T+ is not exercised", start);
+        }
+        let y: Vec<f64> = s.iter().map(|s| s.resid).collect();
+        let u: Vec<f64> = s.iter().map(|s| s.u).collect();
+        let u2: Vec<f64> = u.iter().map(|u| u * u).collect();
+        match regression_z(&y, &[u, u2], 1) {
+            Some((b, _, z)) => Signature {
+                z: z.abs(),
+                detail: format!("curvature of the T+ residual: {b:.3e} N s^2/m^2 (z = {z:.1})"),
+                start,
+            },
+            None => Signature::none("too few T+ samples", start),
+        }
+    }
+}
+
+/// `dwell_time`: static friction growing with the stick time. Signature: breakaway
+/// residual rising with the length of the stick phase before it.
+struct DwellEffect;
+impl Effect for DwellEffect {
+    fn name(&self) -> &'static str {
+        "dwell_time"
+    }
+    fn params(&self) -> &'static [Param] {
+        const P: [Param; 2] = [pos("g"), pos("tau")];
+        &P
+    }
+    fn apply(&self, m: &mut BeltModel, v: &[f64]) {
+        m.effects.dwell_time = Some(DwellTime { g: v[0], tau: v[1] });
+    }
+    fn starts(&self, sig: &Signature) -> Vec<Vec<f64>> {
+        spread(sig, 1)
+    }
+    fn signature(&self, _m: &BeltModel, r: &Residuals) -> Signature {
+        let b = &r.breakaways;
+        let tau0 = median(b.iter().map(|b| b.ts).collect());
+        let start = vec![0.1, tau0.max(r.dt)];
+        if b.len() < 10 {
+            return Signature::none("too few breakaways", start);
+        }
+        // The force the breakaway overcame, in the direction it slipped.
+        let y: Vec<f64> = b.iter().map(|b| -b.sign * b.resid).collect();
+        let x: Vec<f64> = b.iter().map(|b| b.ts.ln()).collect();
+        match regression_z(&y, &[x], 0) {
+            Some((c, _, z)) => {
+                // y ~ T0 g ln ts near the middle: a start for g.
+                let t0 = median(b.iter().map(|b| b.static_value).collect());
+                let g = (c / t0.max(1e-12)).clamp(0.01, 2.0);
+                Signature {
+                    z,
+                    detail: format!("breakaway force against ln(stick time): {c:.3e} N (z = {z:.1})"),
+                    start: vec![g, tau0],
+                }
+            }
+            None => Signature::none("breakaways do not vary", start),
+        }
+    }
+}
+
+/// `frictional_memory`: friction lagging the branch. Signature: slip residual in phase
+/// with `T'(u) a` (the lag `tau dT/dt`), a hysteresis against the sign of acceleration.
+struct MemoryEffect;
+impl Effect for MemoryEffect {
+    fn name(&self) -> &'static str {
+        "frictional_memory"
+    }
+    fn params(&self) -> &'static [Param] {
+        const P: [Param; 1] = [pos("tau")];
+        &P
+    }
+    fn apply(&self, m: &mut BeltModel, v: &[f64]) {
+        m.effects.frictional_memory = Some(FrictionalMemory { tau: v[0] });
+    }
+    fn starts(&self, sig: &Signature) -> Vec<Vec<f64>> {
+        spread(sig, 0)
+    }
+    fn signature(&self, _m: &BeltModel, r: &Residuals) -> Signature {
+        let y: Vec<f64> = r.slip.iter().map(|s| s.resid).collect();
+        let x: Vec<f64> = r.slip.iter().map(|s| s.slope * s.a).collect();
+        match regression_z(&y, &[x], 0) {
+            Some((tau, _, z)) => Signature {
+                z,
+                detail: format!("slip residual against T'(u) a: lag {tau:.3e} s (z = {z:.1})"),
+                start: vec![tau.abs().clamp(10.0 * r.dt, 1.0)],
+            },
+            None => Signature::none("too few slip samples", vec![10.0 * r.dt]),
+        }
+    }
+}
+
+/// `fade`: friction falling with sliding distance. Signature: slip residual following
+/// `-sgn(v_rel) T(u) s`, a trend with the distance slid.
+struct FadeEffect;
+impl Effect for FadeEffect {
+    fn name(&self) -> &'static str {
+        "fade"
+    }
+    fn params(&self) -> &'static [Param] {
+        const P: [Param; 2] = [Param { name: "d", transform: Transform::Logit }, pos("s0")];
+        &P
+    }
+    fn apply(&self, m: &mut BeltModel, v: &[f64]) {
+        m.effects.fade = Some(Fade { d: v[0], s0: v[1] });
+    }
+    fn starts(&self, sig: &Signature) -> Vec<Vec<f64>> {
+        spread(sig, 1)
+    }
+    fn signature(&self, _m: &BeltModel, r: &Residuals) -> Signature {
+        let smax = r.slip.iter().map(|s| s.s).fold(0.0, f64::max).max(1e-9);
+        let y: Vec<f64> = r.slip.iter().map(|s| s.resid).collect();
+        // F = -sgn T fade: the scale of T is the base fit's; what is left is the trend.
+        let scale: Vec<f64> = r.slip.iter().map(|s| -s.sign * s.branch).collect();
+        let trend: Vec<f64> = r.slip.iter().map(|s| -s.sign * s.branch * s.s / smax).collect();
+        match regression_z(&y, &[scale, trend], 1) {
+            Some((c, _, z)) => {
+                // fade ~ 1 - d s / s0 for s << s0: with s0 = smax, d = -c.
+                Signature {
+                    z: -z,
+                    detail: format!(
+                        "slip residual against T(u) s: {:.3} of the friction over the recording (z = {:.1})",
+                        -c, -z
+                    ),
+                    start: vec![(-c).clamp(0.02, 0.9), smax],
+                }
+            }
+            None => Signature::none("too few slip samples", vec![0.1, smax]),
+        }
+    }
+}
+
+/// `belt_speed_ripple`: a belt speed that oscillates. Signature: a spectral line in the
+/// stick-phase displacement against the belt (where the block moves with the belt):
+/// the largest least-squares sinusoid over a frequency grid, its power against the
+/// sensor noise (chi-square with two degrees of freedom), corrected for the number of
+/// frequencies searched.
+struct RippleEffect;
+impl Effect for RippleEffect {
+    fn name(&self) -> &'static str {
+        "belt_speed_ripple"
+    }
+    fn params(&self) -> &'static [Param] {
+        const P: [Param; 3] = [
+            Param { name: "eps", transform: Transform::Logit },
+            pos("f"),
+            Param { name: "psi", transform: Transform::Identity },
+        ];
+        &P
+    }
+    fn apply(&self, m: &mut BeltModel, v: &[f64]) {
+        m.effects.belt_speed_ripple = Some(BeltSpeedRipple { eps: v[0], f: v[1], psi: v[2] });
+    }
+    fn signature(&self, _m: &BeltModel, r: &Residuals) -> Signature {
+        let pts = &r.stick;
+        let default = vec![0.01, 1.0, 0.0];
+        if pts.len() < 50 || !(r.sigma_x > 0.0) || r.duration <= 0.0 {
+            return Signature::none("too little stick", default);
+        }
+        let nphase = pts.iter().map(|p| p.2).max().unwrap_or(0) + 1;
+        let f_lo = 2.0 / r.duration;
+        let f_hi = (0.1 / r.dt).min(50.0);
+        let df = 0.25 / r.duration;
+        let mut best = (0.0, f_lo, 0.0, 0.0);
+        let mut m = 0usize;
+        let mut f = f_lo;
+        while f <= f_hi {
+            m += 1;
+            // Sine and cosine with each phase's mean removed (the offsets are free).
+            let w = 2.0 * std::f64::consts::PI * f;
+            let mut sums = vec![(0.0, 0.0, 0usize); nphase];
+            for &(t, _, p) in pts {
+                sums[p].0 += (w * t).sin();
+                sums[p].1 += (w * t).cos();
+                sums[p].2 += 1;
+            }
+            let (mut ss, mut cc, mut sc, mut sy, mut cy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+            for &(t, d, p) in pts {
+                let k = sums[p].2 as f64;
+                let s = (w * t).sin() - sums[p].0 / k;
+                let c = (w * t).cos() - sums[p].1 / k;
+                ss += s * s;
+                cc += c * c;
+                sc += s * c;
+                sy += s * d;
+                cy += c * d;
+            }
+            let det = ss * cc - sc * sc;
+            if det > 0.0 {
+                let a = (cc * sy - sc * cy) / det;
+                let b = (ss * cy - sc * sy) / det;
+                let power = (a * sy + b * cy) / (r.sigma_x * r.sigma_x);
+                if power > best.0 {
+                    best = (power, f, a, b);
+                }
+            }
+            f += df;
+        }
+        let (power, f, a, b) = best;
+        // P(max of m chi2_2 > power) = 1 - (1 - exp(-power/2))^m.
+        let p_one = (-power / 2.0).exp();
+        let p = if p_one * m as f64 > 1e-6 { 1.0 - (1.0 - p_one).powf(m as f64) } else { p_one * m as f64 };
+        let z = normal_isf(p.max(1e-300));
+        // x = x0 - (v_b eps / w) cos(w t + psi) in stick: amplitude A = v_b eps / w.
+        let amp = (a * a + b * b).sqrt();
+        let w = 2.0 * std::f64::consts::PI * f;
+        // a sin + b cos = -A cos(w t + psi) => psi = atan2(a, -b).
+        let psi = a.atan2(-b);
+        Signature {
+            z,
+            detail: format!("spectral line in the stick-phase displacement at {f:.3} Hz, amplitude {amp:.3e} m (z = {z:.1})"),
+            start: vec![amp * w, f, psi],
+        }
+    }
+}
+
+/// `pivot_friction`: dry friction at the angle body's pivot. Signature: the angle-body
+/// equation's residual following `-sgn(w)`.
+struct PivotEffect;
+impl Effect for PivotEffect {
+    fn name(&self) -> &'static str {
+        "pivot_friction"
+    }
+    fn params(&self) -> &'static [Param] {
+        const P: [Param; 1] = [pos("Fp")];
+        &P
+    }
+    fn apply(&self, m: &mut BeltModel, v: &[f64]) {
+        m.effects.pivot_friction = Some(PivotFriction { fp: v[0] });
+    }
+    fn signature(&self, _m: &BeltModel, r: &Residuals) -> Signature {
+        let y: Vec<f64> = r.angle.iter().map(|a| a.1).collect();
+        let x: Vec<f64> = r.angle.iter().map(|a| -(a.0 / 1e-3).tanh()).collect();
+        match regression_z(&y, &[x], 0) {
+            Some((fp, _, z)) => Signature {
+                z,
+                detail: format!("angle-body residual against -sgn(w): {fp:.3e} N (z = {z:.1})"),
+                start: vec![fp.abs().max(1e-6)],
+            },
+            None => Signature::none("too few samples", vec![1e-3]),
+        }
+    }
+}

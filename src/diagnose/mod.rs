@@ -1,0 +1,298 @@
+//! Closing the loop: find the residual structure the identified model leaves, trace it to
+//! an effect of MODEL.md §2, add that effect, and say "none" when there is none.
+//!
+//! 1. **Screening.** The base model's residuals ([`residuals`]) are tested for each
+//!    effect's signature ([`effects`]): a z-score from a regression on thinned samples
+//!    (one every derivative window plus guard band, so that neighbouring samples, which
+//!    the filters correlate, do not count twice). An effect whose z exceeds
+//!    [`Z_SCREEN`] becomes a candidate.
+//! 2. **Scoring.** Each candidate is fitted on top of the base model by output error
+//!    (its parameters and the base's, jointly) on the first two thirds of every
+//!    recording, and scored on the held-out last third. It is selected only if it beats
+//!    the base model, refitted on the same part, on both counts: BIC lower by more than
+//!    [`BIC_MARGIN`] (Kass and Raftery's "very strong" evidence), and a held-out cost
+//!    lower by more than three standard deviations of that cost under the noise alone
+//!    (`3 sqrt(2 / N)` relative, N the held-out residuals). Else: none.
+//! 3. **Refit and second round.** The selected effect is refitted on all data; the
+//!    augmented model's residuals are screened again to say whether anything is left.
+
+pub mod effects;
+pub mod residuals;
+pub mod stats;
+
+use crate::error::Result;
+use crate::identify::fit::Params;
+use crate::identify::refine::{self, OeFit, Space, Transform};
+use crate::identify::{belt_model, reconstruct::Signals};
+use crate::model::{BeltModel, BeltRig};
+use crate::sim::Settings;
+use effects::{library, Effect};
+
+/// z-score above which a signature makes its effect a candidate (one-sided p 1.3e-3).
+pub const Z_SCREEN: f64 = 3.0;
+/// BIC decrease an effect must bring.
+pub const BIC_MARGIN: f64 = 10.0;
+/// Candidates fitted per round, strongest signatures first.
+const MAX_FITTED: usize = 2;
+
+/// One candidate's scores.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Candidate {
+    pub name: String,
+    /// Strength of the signature in the residuals.
+    pub z: f64,
+    pub detail: String,
+    pub fitted: bool,
+    /// Fitted values of the effect's parameters with standard errors (name, value, se).
+    pub values: Vec<(String, f64, f64)>,
+    /// BIC of the augmented fit minus the base fit (negative: better).
+    pub delta_bic: Option<f64>,
+    /// Relative decrease of the held-out cost, and the margin it had to clear.
+    pub heldout_gain: Option<f64>,
+    pub heldout_margin: Option<f64>,
+    pub selected: bool,
+    /// The score the ranking uses: -delta BIC when fitted, else 0.
+    pub score: f64,
+}
+
+/// One round of the diagnosis.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Round {
+    pub candidates: Vec<Candidate>,
+    pub selected: Option<String>,
+    /// Friction and breakaway residual RMSE of the model this round examined [N].
+    pub friction_rmse: f64,
+    pub breakaway_rmse: f64,
+}
+
+/// The augmented model.
+#[derive(Clone, Debug)]
+pub struct Augmented {
+    pub effect: String,
+    pub model: BeltModel,
+    pub fit: OeFit,
+    /// Base parameters after the joint refit.
+    pub base: Params,
+}
+
+#[derive(Clone, Debug)]
+pub struct Diagnosis {
+    pub rounds: Vec<Round>,
+    pub selected: Option<String>,
+    pub augmented: Option<Augmented>,
+}
+
+/// The parameter space of `base` with `effect` (if any) on top.
+struct Family<'a> {
+    rig: &'a BeltRig,
+    effect: Option<&'a dyn Effect>,
+}
+
+impl Family<'_> {
+    fn build(&self, theta: &[f64]) -> BeltModel {
+        let mut m = belt_model(self.rig, theta[..9].try_into().expect("nine base parameters"));
+        if let Some(e) = self.effect {
+            e.apply(&mut m, &theta[9..]);
+        }
+        m
+    }
+}
+
+fn space<'a>(
+    effect: Option<&dyn Effect>,
+    base: &Params,
+    identified: &[bool; 9],
+    start: &[f64],
+    build: &'a (dyn Fn(&[f64]) -> BeltModel + Sync),
+) -> Space<'a> {
+    let replaced: &[usize] = effect.map_or(&[], |e| e.replaces());
+    let mut theta = base.to_vec();
+    theta.extend_from_slice(start);
+    let mut transform = vec![Transform::Log; 9];
+    let mut free: Vec<usize> = (0..9).filter(|&i| identified[i] && !replaced.contains(&i)).collect();
+    free.sort_unstable();
+    if let Some(e) = effect {
+        for (k, p) in e.params().iter().enumerate() {
+            transform.push(p.transform);
+            free.push(9 + k);
+        }
+    }
+    Space { theta, free, transform, build }
+}
+
+/// Screen a model's residuals for every effect not already in it.
+fn screen(
+    model: &BeltModel,
+    signals: &[Signals],
+    skip: Option<&str>,
+) -> (Vec<(usize, effects::Signature)>, residuals::Residuals) {
+    let res = residuals::residuals(model, signals);
+    let lib = library();
+    let sigs = lib
+        .iter()
+        .enumerate()
+        .filter(|(_, e)| Some(e.name()) != skip)
+        .map(|(i, e)| (i, e.signature(model, &res)))
+        .collect();
+    (sigs, res)
+}
+
+/// The effect a round selects (its index in the library) and its fitted parameter vector.
+type Chosen = Option<(usize, Vec<f64>)>;
+
+/// One round: screen, fit the strongest candidates, select by BIC and held-out error.
+#[allow(clippy::too_many_arguments)]
+fn round(
+    rig: &BeltRig,
+    signals: &[Signals],
+    base_effect: Option<(&dyn Effect, &[f64])>,
+    base: &Params,
+    identified: &[bool; 9],
+    misfit: Option<(f64, usize)>,
+    settings: &Settings,
+) -> Result<(Round, Chosen)> {
+    let lib = library();
+    let mut model = belt_model(rig, base);
+    if let Some((e, v)) = base_effect {
+        e.apply(&mut model, v);
+    }
+    let (sigs, res) = screen(&model, signals, base_effect.map(|(e, _)| e.name()));
+    let mut candidates: Vec<Candidate> = sigs
+        .iter()
+        .map(|(i, s)| Candidate {
+            name: lib[*i].name().into(),
+            z: s.z,
+            detail: s.detail.clone(),
+            fitted: false,
+            values: Vec::new(),
+            delta_bic: None,
+            heldout_gain: None,
+            heldout_margin: None,
+            selected: false,
+            score: 0.0,
+        })
+        .collect();
+    // Candidates: signatures above the screen, or, when the base model does not reach
+    // the noise floor (its cost per sample above 1 by more than five standard
+    // deviations of that cost, sqrt(2 / N)), the strongest signatures whatever their z.
+    let misfit = misfit.is_some_and(|(cost, n)| cost > 1.0 + 5.0 * (2.0 / n as f64).sqrt());
+    let mut order: Vec<usize> =
+        (0..sigs.len()).filter(|&k| sigs[k].1.z > if misfit { 0.0 } else { Z_SCREEN }).collect();
+    order.sort_by(|&a, &b| sigs[b].1.z.total_cmp(&sigs[a].1.z));
+    order.truncate(MAX_FITTED);
+    let mut best: Option<(usize, f64, Vec<f64>)> = None;
+    if !order.is_empty() && base_effect.is_none() {
+        let (segs, _) = refine::fittable_segments(signals, identified);
+        let (train, test): (Vec<_>, Vec<_>) = segs.into_iter().partition(|s| s.position < 2.0 / 3.0);
+        if train.is_empty() || test.is_empty() {
+            return Ok((
+                Round {
+                    candidates,
+                    selected: None,
+                    friction_rmse: res.friction_rmse,
+                    breakaway_rmse: res.breakaway_rmse,
+                },
+                None,
+            ));
+        }
+        let none = Family { rig, effect: None };
+        let build0 = |t: &[f64]| none.build(t);
+        let b = refine::fit_output_error(&train, space(None, base, identified, &[], &build0), settings, 10)?;
+        let n_train = 2.0 * b.samples as f64;
+        let test_samples: usize = test.iter().map(|s| s.x.len()).sum();
+        let held_b = refine::segments_cost(&build0(&b.theta), &test, settings);
+        let margin = 3.0 * (2.0f64 / (2.0 * test_samples as f64)).sqrt();
+        for k in order {
+            let (li, sig) = &sigs[k];
+            let e = lib[*li].as_ref();
+            let fam = Family { rig, effect: Some(e) };
+            let build = |t: &[f64]| fam.build(t);
+            let start_base: Params = b.theta[..9].try_into().expect("nine");
+            // The start the training data like best, then the fit from there.
+            let starts = e.starts(sig);
+            let start = starts
+                .iter()
+                .map(|st| {
+                    let mut theta = b.theta[..9].to_vec();
+                    theta.extend_from_slice(st);
+                    (refine::segments_cost(&build(&theta), &train, settings), st)
+                })
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+                .map(|(_, st)| st.clone())
+                .unwrap_or_else(|| sig.start.clone());
+            let c = refine::fit_output_error(
+                &train,
+                space(Some(e), &start_base, identified, &start, &build),
+                settings,
+                15,
+            )?;
+            let extra = e.params().len() as f64 - e.replaces().len() as f64;
+            let dbic = (c.ssr - b.ssr) + extra * n_train.ln();
+            let held_c = refine::segments_cost(&build(&c.theta), &test, settings);
+            let gain = (held_b - held_c) / held_b;
+            let cand = &mut candidates[k];
+            cand.fitted = true;
+            cand.values = e
+                .params()
+                .iter()
+                .enumerate()
+                .map(|(j, p)| (p.name.to_string(), c.theta[9 + j], c.stderr[9 + j]))
+                .collect();
+            cand.delta_bic = Some(dbic);
+            cand.heldout_gain = Some(gain);
+            cand.heldout_margin = Some(margin);
+            cand.score = -dbic;
+            if dbic < -BIC_MARGIN && gain > margin && best.as_ref().is_none_or(|(_, s, _)| -dbic > *s) {
+                best = Some((k, -dbic, c.theta.clone()));
+            }
+        }
+    }
+    let selected = best.as_ref().map(|(k, _, _)| candidates[*k].name.clone());
+    if let Some((k, _, _)) = &best {
+        candidates[*k].selected = true;
+    }
+    let chosen = best.map(|(k, _, theta)| (sigs[k].0, theta));
+    Ok((
+        Round { candidates, selected, friction_rmse: res.friction_rmse, breakaway_rmse: res.breakaway_rmse },
+        chosen,
+    ))
+}
+
+/// Diagnose an identified base model; `fit` is its output-error cost per sample and the
+/// number of samples scored, when it was refined.
+pub fn diagnose(
+    rig: &BeltRig,
+    signals: &[Signals],
+    base: &Params,
+    identified: &[bool; 9],
+    fit: Option<(f64, usize)>,
+    settings: &Settings,
+) -> Result<Diagnosis> {
+    let lib = library();
+    let (first, chosen) = round(rig, signals, None, base, identified, fit, settings)?;
+    let mut rounds = vec![first];
+    let Some((li, theta_train)) = chosen else {
+        return Ok(Diagnosis { rounds, selected: None, augmented: None });
+    };
+    let e = lib[li].as_ref();
+    let fam = Family { rig, effect: Some(e) };
+    let build = |t: &[f64]| fam.build(t);
+    let (segs, _) = refine::fittable_segments(signals, identified);
+    let start_base: Params = theta_train[..9].try_into().expect("nine");
+    let aug = refine::fit_output_error(
+        &segs,
+        space(Some(e), &start_base, identified, &theta_train[9..], &build),
+        settings,
+        15,
+    )?;
+    let model = build(&aug.theta);
+    let aug_base: Params = aug.theta[..9].try_into().expect("nine");
+    // The second round: what the augmented model still leaves.
+    let (second, _) = round(rig, signals, Some((e, &aug.theta[9..])), &aug_base, identified, None, settings)?;
+    rounds.push(second);
+    Ok(Diagnosis {
+        rounds,
+        selected: Some(e.name().into()),
+        augmented: Some(Augmented { effect: e.name().into(), model, fit: aug, base: aug_base }),
+    })
+}

@@ -1,0 +1,203 @@
+//! The residuals of a model, each where the model says something exact (issue 4):
+//! friction in slip, breakaway forces, the angle-body equation, and the block's motion
+//! in stick against the belt.
+//!
+//! A model's friction law is evaluated on the *measured* states (relative velocity,
+//! normal force, stick durations, sliding distance, the lagged friction of
+//! `frictional_memory` integrated along the measured slip), so that any model with any
+//! effect has residuals of the same kind, and no simulation enters them.
+
+use crate::identify::reconstruct::Signals;
+use crate::model::BeltModel;
+use crate::signal::savgol;
+
+/// A slip sample: the friction residual and what the effects' signatures regress on.
+#[derive(Clone, Copy, Debug)]
+pub struct SlipSample {
+    pub t: f64,
+    pub u: f64,
+    pub sign: f64,
+    pub resid: f64,
+    /// The model's branch magnitude at u (with fade) and its slope in u.
+    pub branch: f64,
+    pub slope: f64,
+    /// Block acceleration (filtered).
+    pub a: f64,
+    /// Sliding distance since the start of the recording [m].
+    pub s: f64,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct Breakaway {
+    pub t: f64,
+    /// Length of the stick phase that ended [s].
+    pub ts: f64,
+    pub sign: f64,
+    pub resid: f64,
+    /// The static magnitude the model predicts (before `mu0 dN`).
+    pub static_value: f64,
+}
+
+/// Residuals of one model on all recordings.
+#[derive(Clone, Debug, Default)]
+pub struct Residuals {
+    pub slip: Vec<SlipSample>,
+    pub breakaways: Vec<Breakaway>,
+    /// (w, angle-body equation residual [N]) samples.
+    pub angle: Vec<(f64, f64)>,
+    /// Stick-phase displacement against the model's belt, per phase with its mean
+    /// removed: (t, residual [m], phase number).
+    pub stick: Vec<(f64, f64, usize)>,
+    /// Sensor noise of x, for tests that know it.
+    pub sigma_x: f64,
+    /// Length of all recordings [s] and their sampling interval.
+    pub duration: f64,
+    pub dt: f64,
+    /// Friction RMSE over the slip samples and RMSE of the breakaway forces [N].
+    pub friction_rmse: f64,
+    pub breakaway_rmse: f64,
+}
+
+/// The model's belt velocity at t.
+fn belt(model: &BeltModel, v_b: f64, t: f64) -> f64 {
+    match &model.effects.belt_speed_ripple {
+        Some(r) => v_b * (1.0 + r.eps * (2.0 * std::f64::consts::PI * r.f * t + r.psi).sin()),
+        None => v_b,
+    }
+}
+
+/// Residuals of `model` on the recordings.
+pub fn residuals(model: &BeltModel, signals: &[Signals]) -> Residuals {
+    let mut out = Residuals::default();
+    let rig = &model.rig;
+    let mu0 = model.friction.mu0;
+    let e = &model.effects;
+    let fade = |s: f64| e.fade.as_ref().map_or(1.0, |f| 1.0 - f.d * (1.0 - (-s / f.s0).exp()));
+    let dwell = |ts: f64| e.dwell_time.as_ref().map_or(1.0, |d| 1.0 + d.g * (1.0 - (-ts / d.tau).exp()));
+    let (mut f2, mut nf, mut b2, mut nb) = (0.0, 0usize, 0.0, 0usize);
+    let mut phase_id = 0;
+    for sig in signals {
+        let n = sig.t.len();
+        let dt = sig.dt;
+        out.dt = dt;
+        out.sigma_x = sig.info.sigma_x;
+        let t_off = out.duration;
+        out.duration += sig.t[n - 1] - sig.t[0];
+        let mut stuck = vec![false; n];
+        let mut stick_start = vec![usize::MAX; n];
+        for &(s, e2) in &sig.sticks {
+            for i in s..e2 {
+                stuck[i] = true;
+                stick_start[i] = s;
+            }
+        }
+        // Walk the recording once: sliding distance, lagged friction, and the law.
+        let mut s_dist = 0.0;
+        let mut memory = 0.0;
+        let mut last_stick: Option<(usize, usize)> = None;
+        let mut law = vec![f64::NAN; n];
+        let mut sdist = vec![0.0; n];
+        for i in 0..n {
+            let vb = belt(model, sig.v_b, sig.t[i]);
+            let v_rel = sig.v[i] - vb;
+            let sign = v_rel.signum();
+            let u = v_rel.abs();
+            let dn = rig.k3 * sig.y[i] + rig.c2 * sig.w[i];
+            if stuck[i] {
+                last_stick = Some((stick_start[i], i + 1));
+            } else {
+                s_dist += u * dt;
+                if i > 0 && stuck[i - 1] {
+                    // Breaking away: the lagged friction starts at the static value.
+                    let ts = last_stick.map_or(0.0, |(a, b)| (b - a) as f64 * dt);
+                    memory = model.branch(sign, 0.0) * fade(s_dist) * dwell(ts);
+                }
+                let target = model.branch(sign, u) * fade(s_dist);
+                let tl = match &e.frictional_memory {
+                    Some(m) => {
+                        memory += (1.0 - (-dt / m.tau).exp()) * (target - memory);
+                        memory
+                    }
+                    None => target,
+                };
+                law[i] = -sign * (tl + mu0 * dn).max(0.0);
+            }
+            sdist[i] = s_dist;
+        }
+        let stride = (sig.info.window + sig.info.guard).max(1);
+        for (k, i) in sig.slip_samples().into_iter().enumerate() {
+            let r = sig.f[i] - law[i];
+            if r.is_finite() {
+                f2 += r * r;
+                nf += 1;
+            }
+            if k % stride != 0 || !r.is_finite() {
+                continue;
+            }
+            let vb = belt(model, sig.v_b, sig.t[i]);
+            let v_rel = sig.v[i] - vb;
+            let (sign, u) = (v_rel.signum(), v_rel.abs());
+            let h = 1e-6 * (u + 1e-3);
+            let slope = (model.branch(sign, u + h) - model.branch(sign, (u - h).max(0.0)))
+                / (u + h - (u - h).max(0.0));
+            out.slip.push(SlipSample {
+                t: t_off + sig.t[i],
+                u,
+                sign,
+                resid: r,
+                branch: model.branch(sign, u) * fade(sdist[i]),
+                slope: slope * fade(sdist[i]),
+                a: sig.a[i],
+                s: sdist[i],
+            });
+        }
+        for (idx, &(s, e2)) in sig.sticks.iter().enumerate() {
+            let i = e2 - 1;
+            if s == 0 || e2 + 1 >= n {
+                continue;
+            }
+            let sign = sig.v_rel[(e2 + sig.info.window / 2).min(n - 1)].signum();
+            let ts = (e2 - s) as f64 * dt;
+            let stat = model.branch(sign, 0.0) * fade(sdist[i]) * dwell(ts);
+            let dn = rig.k3 * sig.y[i] + rig.c2 * sig.w[i];
+            let r = sig.f[i] - (-sign * (stat + mu0 * dn).max(0.0));
+            b2 += r * r;
+            nb += 1;
+            out.breakaways.push(Breakaway { t: t_off + sig.t[i], ts, sign, resid: r, static_value: stat });
+            // The stick phase against the model's belt, away from its smeared ends.
+            let trim = sig.info.segmentation_window / 2 + 1;
+            if e2 > s + 2 * trim + 4 {
+                let mut xb = 0.0;
+                let pts: Vec<(f64, f64)> = (s + trim..e2 - trim)
+                    .map(|j| {
+                        if j > s + trim {
+                            xb += 0.5
+                                * (belt(model, sig.v_b, sig.t[j]) + belt(model, sig.v_b, sig.t[j - 1]))
+                                * dt;
+                        }
+                        (sig.t[j], sig.x_meas[j] - xb)
+                    })
+                    .collect();
+                let mean = pts.iter().map(|p| p.1).sum::<f64>() / pts.len() as f64;
+                out.stick.extend(pts.into_iter().map(|(t, d)| (t_off + t, d - mean, phase_id + idx)));
+            }
+        }
+        phase_id += sig.sticks.len();
+        // The angle body: M y'' against the springs, dampers and the model's pivot.
+        if let Ok(ydd) = savgol::savgol_filter(&sig.y, sig.info.window, 4.min(sig.info.window - 2), 2, dt) {
+            let big_m = rig.big_m();
+            for i in (sig.info.window..n.saturating_sub(sig.info.window)).step_by(stride) {
+                let v = if stuck[i] { belt(model, sig.v_b, sig.t[i]) } else { sig.v[i] };
+                let pivot = e.pivot_friction.as_ref().map_or(0.0, |p| -p.fp * (sig.w[i] / 1e-3).tanh());
+                let rhs = rig.k2 * (sig.x[i] - sig.y[i]) + rig.c1 * (v - sig.w[i])
+                    - rig.k3 * sig.y[i]
+                    - rig.c2 * sig.w[i]
+                    + pivot;
+                out.angle.push((sig.w[i], big_m * ydd[i] - rhs));
+            }
+        }
+    }
+    out.friction_rmse = (f2 / nf.max(1) as f64).sqrt();
+    out.breakaway_rmse = (b2 / nb.max(1) as f64).sqrt();
+    out
+}

@@ -1,0 +1,200 @@
+//! The statistics the diagnosis rests on: normal and chi-square tails, a regression
+//! z-score, and the Ljung-Box whiteness test.
+
+use nalgebra::{DMatrix, DVector};
+
+/// `erfc(x)`, with relative error below 1.2e-7 (W. H. Press et al., *Numerical Recipes*,
+/// 3rd ed., §6.2.2, the Chebyshev fit `erfccheb`'s predecessor `erfcc`).
+pub fn erfc(x: f64) -> f64 {
+    let z = x.abs();
+    let t = 1.0 / (1.0 + 0.5 * z);
+    let ans = t
+        * (-z * z - 1.26551223
+            + t * (1.00002368
+                + t * (0.37409196
+                    + t * (0.09678418
+                        + t * (-0.18628806
+                            + t * (0.27886807
+                                + t * (-1.13520398
+                                    + t * (1.48851587 + t * (-0.82215223 + t * 0.17087277)))))))))
+            .exp();
+    if x >= 0.0 {
+        ans
+    } else {
+        2.0 - ans
+    }
+}
+
+/// Upper tail of the standard normal, P(Z > z).
+pub fn normal_sf(z: f64) -> f64 {
+    0.5 * erfc(z / std::f64::consts::SQRT_2)
+}
+
+/// The z with P(Z > z) = p, by bisection on `normal_sf` (monotone; 1e-12 is plenty).
+pub fn normal_isf(p: f64) -> f64 {
+    if p <= 0.0 {
+        return 40.0;
+    }
+    if p >= 1.0 {
+        return -40.0;
+    }
+    let (mut lo, mut hi) = (-40.0, 40.0);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if normal_sf(mid) > p {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// `ln Gamma(x)` for x > 0 (Lanczos, g = 7, n = 9).
+fn ln_gamma(x: f64) -> f64 {
+    const C: [f64; 9] = [
+        0.999_999_999_999_809_9,
+        676.5203681218851,
+        -1259.1392167224028,
+        771.323_428_777_653_1,
+        -176.615_029_162_140_6,
+        12.507343278686905,
+        -0.13857109526572012,
+        9.984_369_578_019_572e-6,
+        1.5056327351493116e-7,
+    ];
+    if x < 0.5 {
+        return (std::f64::consts::PI / (std::f64::consts::PI * x).sin()).ln() - ln_gamma(1.0 - x);
+    }
+    let x = x - 1.0;
+    let mut a = C[0];
+    let t = x + 7.5;
+    for (i, c) in C.iter().enumerate().skip(1) {
+        a += c / (x + i as f64);
+    }
+    0.5 * (2.0 * std::f64::consts::PI).ln() + (x + 0.5) * t.ln() - t + a.ln()
+}
+
+/// Regularised upper incomplete gamma `Q(a, x)` (series below a + 1, Lentz's continued
+/// fraction above; Numerical Recipes §6.2).
+fn gamma_q(a: f64, x: f64) -> f64 {
+    if x <= 0.0 {
+        return 1.0;
+    }
+    let gln = ln_gamma(a);
+    if x < a + 1.0 {
+        let (mut sum, mut del, mut ap) = (1.0 / a, 1.0 / a, a);
+        for _ in 0..1000 {
+            ap += 1.0;
+            del *= x / ap;
+            sum += del;
+            if del.abs() < sum.abs() * 1e-15 {
+                break;
+            }
+        }
+        1.0 - sum * (-x + a * x.ln() - gln).exp()
+    } else {
+        let tiny = 1e-300;
+        let mut b = x + 1.0 - a;
+        let mut c = 1.0 / tiny;
+        let mut d = 1.0 / b;
+        let mut h = d;
+        for i in 1..1000 {
+            let an = -(i as f64) * (i as f64 - a);
+            b += 2.0;
+            d = an * d + b;
+            if d.abs() < tiny {
+                d = tiny;
+            }
+            c = b + an / c;
+            if c.abs() < tiny {
+                c = tiny;
+            }
+            d = 1.0 / d;
+            let del = d * c;
+            h *= del;
+            if (del - 1.0).abs() < 1e-15 {
+                break;
+            }
+        }
+        (-x + a * x.ln() - gln).exp() * h
+    }
+}
+
+/// P(chi-square with `dof` degrees of freedom > x).
+pub fn chi2_sf(x: f64, dof: f64) -> f64 {
+    gamma_q(0.5 * dof, 0.5 * x)
+}
+
+/// Least squares of `y` on the columns of `x` (an intercept is added): the coefficient
+/// of the column `target`, its standard error, and their ratio, the z-score.
+pub fn regression_z(y: &[f64], x: &[Vec<f64>], target: usize) -> Option<(f64, f64, f64)> {
+    let n = y.len();
+    let p = x.len() + 1;
+    if n <= p + 2 {
+        return None;
+    }
+    let m = DMatrix::from_fn(n, p, |i, j| if j == 0 { 1.0 } else { x[j - 1][i] });
+    let yv = DVector::from_column_slice(y);
+    let beta = m.clone().svd(true, true).solve(&yv, 1e-12).ok()?;
+    let res = &yv - &m * &beta;
+    let s2 = res.norm_squared() / (n - p) as f64;
+    let cov = (m.tr_mul(&m)).try_inverse()?;
+    let k = target + 1;
+    let se = (s2 * cov[(k, k)]).sqrt();
+    (se > 0.0 && se.is_finite()).then(|| (beta[k], se, beta[k] / se))
+}
+
+/// Ljung-Box statistic of `x` over `lags` lags and its p-value (chi-square with `lags`
+/// degrees of freedom): small p means the sequence is not white.
+pub fn ljung_box(x: &[f64], lags: usize) -> (f64, f64) {
+    let n = x.len();
+    if n <= lags + 1 {
+        return (0.0, 1.0);
+    }
+    let mean = x.iter().sum::<f64>() / n as f64;
+    let c0: f64 = x.iter().map(|v| (v - mean) * (v - mean)).sum();
+    let mut q = 0.0;
+    for k in 1..=lags {
+        let ck: f64 = (k..n).map(|i| (x[i] - mean) * (x[i - k] - mean)).sum();
+        let rho = ck / c0.max(f64::MIN_POSITIVE);
+        q += rho * rho / (n - k) as f64;
+    }
+    q *= (n * (n + 2)) as f64;
+    (q, chi2_sf(q, lags as f64))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Tail values from tables (Abramowitz and Stegun 26.2, 26.4).
+    #[test]
+    fn tails_match_tables() {
+        assert!((normal_sf(1.96) - 0.024997895).abs() < 1e-7);
+        assert!((normal_sf(-1.0) - 0.841344746).abs() < 1e-7);
+        assert!((normal_isf(0.001) - 3.090232306).abs() < 1e-6);
+        // chi-square: P(X > 18.307) = 0.05 at 10 dof, P(X > 3.841) = 0.05 at 1 dof.
+        assert!((chi2_sf(18.307, 10.0) - 0.05).abs() < 1e-4);
+        assert!((chi2_sf(3.841459, 1.0) - 0.05).abs() < 1e-5);
+        assert!((chi2_sf(50.0, 20.0) - 2.1e-4).abs() < 2e-5);
+    }
+
+    #[test]
+    fn regression_and_whiteness() {
+        let noise = crate::signal::noise::gaussian(2000, 5);
+        let x: Vec<f64> = (0..2000).map(|i| (i as f64 * 0.01).sin()).collect();
+        let y: Vec<f64> = (0..2000).map(|i| 0.3 * x[i] + noise[i]).collect();
+        let (b, se, z) = regression_z(&y, std::slice::from_ref(&x), 0).unwrap();
+        assert!((b - 0.3).abs() < 3.0 * se && z > 5.0, "{b} {se} {z}");
+        let (_, p_white) = ljung_box(&noise, 20);
+        assert!(p_white > 0.01, "white noise flagged: p = {p_white}");
+        let ar: Vec<f64> = (0..2000)
+            .scan(0.0, |s, i| {
+                *s = 0.8 * *s + noise[i];
+                Some(*s)
+            })
+            .collect();
+        assert!(ljung_box(&ar, 20).1 < 1e-10);
+    }
+}
