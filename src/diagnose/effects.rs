@@ -46,6 +46,12 @@ pub trait Effect: Sync + Send {
     fn apply(&self, model: &mut BeltModel, v: &[f64]);
     /// The residual signature this effect predicts, tested on the base model's residuals.
     fn signature(&self, model: &BeltModel, r: &Residuals) -> Signature;
+    /// How each parameter is fitted on recordings sampled every `dt`: by default as
+    /// `params` says; time constants are bounded below by the sampling, which cannot
+    /// resolve them shorter (and a shorter one makes the model stiff).
+    fn transforms(&self, _dt: f64) -> Vec<Transform> {
+        self.params().iter().map(|p| p.transform).collect()
+    }
     /// Starts to try for the fit: the signature's, and for a time or length constant
     /// that the residual only roughly pins, the same a decade apart around it.
     fn starts(&self, sig: &Signature) -> Vec<Vec<f64>> {
@@ -102,6 +108,10 @@ impl Effect for StribeckEffect {
     fn apply(&self, m: &mut BeltModel, v: &[f64]) {
         m.effects.stribeck = Some(Stribeck { tc: v[0], ts: v[1], vs: v[2], delta: v[3] });
     }
+    fn transforms(&self, _dt: f64) -> Vec<Transform> {
+        // Below delta = 1/2 the curve's slope at u = 0 is too steep to integrate well.
+        vec![Transform::Log, Transform::Log, Transform::Log, Transform::Between(0.5, 20.0)]
+    }
     fn signature(&self, m: &BeltModel, r: &Residuals) -> Signature {
         let tp = &m.friction.t_plus;
         let start = vec![tp.tmin_p, tp.ts_p, tp.vmax_p / 3.0, 1.5];
@@ -136,6 +146,9 @@ impl Effect for DwellEffect {
     }
     fn apply(&self, m: &mut BeltModel, v: &[f64]) {
         m.effects.dwell_time = Some(DwellTime { g: v[0], tau: v[1] });
+    }
+    fn transforms(&self, dt: f64) -> Vec<Transform> {
+        vec![Transform::Log, Transform::Between(dt, 1e5 * dt)]
     }
     fn starts(&self, sig: &Signature) -> Vec<Vec<f64>> {
         spread(sig, 1)
@@ -179,6 +192,9 @@ impl Effect for MemoryEffect {
     }
     fn apply(&self, m: &mut BeltModel, v: &[f64]) {
         m.effects.frictional_memory = Some(FrictionalMemory { tau: v[0] });
+    }
+    fn transforms(&self, dt: f64) -> Vec<Transform> {
+        vec![Transform::Between(dt, 1e4 * dt)]
     }
     fn starts(&self, sig: &Signature) -> Vec<Vec<f64>> {
         spread(sig, 0)
@@ -257,6 +273,10 @@ impl Effect for RippleEffect {
     }
     fn apply(&self, m: &mut BeltModel, v: &[f64]) {
         m.effects.belt_speed_ripple = Some(BeltSpeedRipple { eps: v[0], f: v[1], psi: v[2] });
+    }
+    fn transforms(&self, dt: f64) -> Vec<Transform> {
+        // A ripple faster than a quarter of the sampling rate is not seen, only aliased.
+        vec![Transform::Logit, Transform::Between(0.0, 0.25 / dt), Transform::Identity]
     }
     fn signature(&self, _m: &BeltModel, r: &Residuals) -> Signature {
         let pts = &r.stick;

@@ -100,6 +100,7 @@ impl Family<'_> {
 
 fn space<'a>(
     effect: Option<&dyn Effect>,
+    dt: f64,
     base: &Params,
     identified: &[bool; 9],
     start: &[f64],
@@ -112,8 +113,8 @@ fn space<'a>(
     let mut free: Vec<usize> = (0..9).filter(|&i| identified[i] && !replaced.contains(&i)).collect();
     free.sort_unstable();
     if let Some(e) = effect {
-        for (k, p) in e.params().iter().enumerate() {
-            transform.push(p.transform);
+        for (k, t) in e.transforms(dt).into_iter().enumerate() {
+            transform.push(t);
             free.push(9 + k);
         }
     }
@@ -152,6 +153,7 @@ fn round(
     settings: &Settings,
 ) -> Result<(Round, Chosen)> {
     let lib = library();
+    let dt = signals[0].dt;
     let mut model = belt_model(rig, base);
     if let Some((e, v)) = base_effect {
         e.apply(&mut model, v);
@@ -197,12 +199,18 @@ fn round(
         }
         let none = Family { rig, effect: None };
         let build0 = |t: &[f64]| none.build(t);
-        let b = refine::fit_output_error(&train, space(None, base, identified, &[], &build0), settings, 10)?;
+        let b =
+            refine::fit_output_error(&train, space(None, dt, base, identified, &[], &build0), settings, 10)?;
         let n_train = 2.0 * b.samples as f64;
         let test_samples: usize = test.iter().map(|s| s.x.len()).sum();
         let held_b = refine::segments_cost(&build0(&b.theta), &test, settings);
         let margin = 3.0 * (2.0f64 / (2.0 * test_samples as f64)).sqrt();
-        for k in order {
+        for (rank, &k) in order.iter().enumerate() {
+            // A leader that passed with a signature at least twice the next one's
+            // stands: the weaker candidates are not fitted.
+            if rank > 0 && best.is_some() && sigs[order[0]].1.z >= 2.0 * sigs[k].1.z {
+                break;
+            }
             let (li, sig) = &sigs[k];
             let e = lib[*li].as_ref();
             let fam = Family { rig, effect: Some(e) };
@@ -222,7 +230,7 @@ fn round(
                 .unwrap_or_else(|| sig.start.clone());
             let c = refine::fit_output_error(
                 &train,
-                space(Some(e), &start_base, identified, &start, &build),
+                space(Some(e), dt, &start_base, identified, &start, &build),
                 settings,
                 15,
             )?;
@@ -281,9 +289,9 @@ pub fn diagnose(
     let start_base: Params = theta_train[..9].try_into().expect("nine");
     let aug = refine::fit_output_error(
         &segs,
-        space(Some(e), &start_base, identified, &theta_train[9..], &build),
+        space(Some(e), signals[0].dt, &start_base, identified, &theta_train[9..], &build),
         settings,
-        15,
+        8,
     )?;
     let model = build(&aug.theta);
     let aug_base: Params = aug.theta[..9].try_into().expect("nine");

@@ -223,11 +223,12 @@ pub fn segmentation_window(sigma: f64, dt: f64, v_b: f64) -> usize {
 /// |v_rel| below which the block counts as stuck: four standard deviations of the
 /// velocity in stick. That is the noise of the derivative, unless the stick cluster is
 /// wider (a belt whose speed varies moves the stuck block with it): its spread is read
-/// robustly (median absolute deviation) from the samples within a quarter of the belt
-/// speed of zero, where stick dominates. Never below a thousandth of the belt speed,
+/// robustly (median absolute deviation) from the samples within twelve noise standard
+/// deviations of zero, where stick dominates. Never below a thousandth of the belt speed,
 /// and never above a tenth: a block off the belt speed by more is not stuck.
 fn stick_threshold(v_rel: &[f64], sigma: f64, v_b: f64) -> f64 {
-    let mut near: Vec<f64> = v_rel.iter().filter(|v| v.abs() < 0.25 * v_b.abs()).copied().collect();
+    let window = (12.0 * sigma).max(1e-3 * v_b.abs());
+    let mut near: Vec<f64> = v_rel.iter().filter(|v| v.abs() < window).copied().collect();
     let spread = if near.len() > 20 {
         near.sort_by(f64::total_cmp);
         let med = near[near.len() / 2];

@@ -223,32 +223,38 @@ pub enum Transform {
     Log,
     Logit,
     Identity,
+    /// Between two bounds (a logit scaled onto (lo, hi)): a constant that the sampling
+    /// cannot resolve below `lo`, or that would make the model stiff beyond `hi`.
+    Between(f64, f64),
 }
 
 impl Transform {
     fn z(self, v: f64) -> f64 {
         match self {
             Transform::Log => v.max(1e-300).ln(),
-            Transform::Logit => {
-                let v = v.clamp(1e-12, 1.0 - 1e-12);
-                (v / (1.0 - v)).ln()
-            }
+            Transform::Logit => Transform::Between(0.0, 1.0).z(v),
             Transform::Identity => v,
+            Transform::Between(lo, hi) => {
+                let f = ((v - lo) / (hi - lo)).clamp(1e-12, 1.0 - 1e-12);
+                (f / (1.0 - f)).ln()
+            }
         }
     }
     fn value(self, z: f64) -> f64 {
         match self {
             Transform::Log => z.exp(),
-            Transform::Logit => 1.0 / (1.0 + (-z).exp()),
+            Transform::Logit => Transform::Between(0.0, 1.0).value(z),
             Transform::Identity => z,
+            Transform::Between(lo, hi) => lo + (hi - lo) / (1.0 + (-z).exp()),
         }
     }
     /// d value / d z, to carry standard errors back.
     fn slope(self, v: f64) -> f64 {
         match self {
             Transform::Log => v,
-            Transform::Logit => v * (1.0 - v),
+            Transform::Logit => Transform::Between(0.0, 1.0).slope(v),
             Transform::Identity => 1.0,
+            Transform::Between(lo, hi) => (v - lo) * (hi - v) / (hi - lo),
         }
     }
 }
