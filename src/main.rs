@@ -78,6 +78,9 @@ fn main() -> ExitCode {
                     s["base"]["nrmse_v"].as_f64().unwrap_or(f64::NAN),
                     s["base"]["friction_rmse"].as_f64().unwrap_or(f64::NAN)
                 );
+                if !s["diagnosis"].is_null() {
+                    println!("effect the model lacked: {}", s["selected_effect"].as_str().unwrap_or("none"));
+                }
                 for warn in s["warnings"].as_array().into_iter().flatten() {
                     println!("warning: {}", warn.as_str().unwrap_or(""));
                 }

@@ -39,6 +39,9 @@ pub struct Signals {
     /// `dwell_time` depend on.
     pub s_dist: Vec<f64>,
     pub stuck_from: Vec<Option<usize>>,
+    /// Largest |x| and |y| of the filtered signals: the scales of their errors.
+    pub x_scale: f64,
+    pub y_scale: f64,
     /// The processing that produced them and the noise it leaves.
     pub info: Processing,
 }
@@ -128,6 +131,8 @@ pub fn reconstruct(rec: &Recording, rig: &RigFile) -> Result<Signals> {
     };
     let (x, v, a) = chain(&rec.x)?;
     let (y, w, _) = chain(&y_meas)?;
+    let x_scale = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let y_scale = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     // Noise gains of the chain, measured on unit white noise through the same steps.
     let probe = crate::signal::noise::gaussian(4096.max(8 * window), 1);
     let (_, pv, pa) = chain(&probe)?;
@@ -188,6 +193,8 @@ pub fn reconstruct(rec: &Recording, rig: &RigFile) -> Result<Signals> {
         v_seg_rel: seg_rel,
         s_dist,
         stuck_from,
+        x_scale,
+        y_scale,
         sticks,
         info: Processing {
             cutoff_hz: cutoff,

@@ -67,8 +67,7 @@ pub struct Refined {
 impl Segment {
     /// Samples `a..=b` of a recording; the initial state is taken at `a`.
     fn new(s: &Signals, a: usize, b: usize) -> Segment {
-        let xscale = s.x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let yscale = s.y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let (xscale, yscale) = (s.x_scale, s.y_scale);
         // The noise read from the spectrum, never below a round-off floor.
         let sx = s.info.sigma_x.max(1e-9 * xscale).max(f64::MIN_POSITIVE);
         let sy = s.info.sigma_y.max(1e-9 * yscale).max(f64::MIN_POSITIVE);

@@ -245,6 +245,70 @@ fn markdown(id: &Identified, summary: &serde_json::Value) -> String {
             p.sigma_x, p.sigma_y, p.sigma_f, p.stick_threshold, s.sticks.len()
         );
     }
+    if let Some(d) = &id.diagnosis {
+        let _ = writeln!(md, "\n## What the model lacked\n");
+        match &d.selected {
+            Some(e) => {
+                let _ = writeln!(md, "Selected: **`{e}`**. Before (base) and after (with `{e}`):\n");
+                let (b, a) = (&summary["base"], &summary["augmented"]);
+                let _ = writeln!(md, "| measure | before | after |\n|---|---|---|");
+                for (k, label) in [
+                    ("friction_rmse", "friction RMSE [N]"),
+                    ("breakaway_rmse", "breakaway-force RMSE [N]"),
+                    ("nrmse_x", "short-horizon NRMSE x"),
+                    ("nrmse_v", "short-horizon NRMSE v"),
+                ] {
+                    let _ = writeln!(
+                        md,
+                        "| {label} | {:.4} | {:.4} |",
+                        b[k].as_f64().unwrap_or(f64::NAN),
+                        a[k].as_f64().unwrap_or(f64::NAN)
+                    );
+                }
+            }
+            None => {
+                let _ = writeln!(
+                    md,
+                    "None: no effect's signature and fit beat the base model on both BIC and held-out error."
+                );
+            }
+        }
+        let _ = writeln!(md, "\n| effect | signature z | fitted | delta BIC | held-out gain (margin) | selected | what the residual shows |\n|---|---|---|---|---|---|---|");
+        for c in &d.rounds[0].candidates {
+            let _ = writeln!(
+                md,
+                "| `{}` | {:.1} | {} | {} | {} | {} | {} |",
+                c.name,
+                c.z,
+                if c.fitted { "yes" } else { "no" },
+                c.delta_bic.map_or("".into(), |v| format!("{v:.0}")),
+                c.heldout_gain.map_or("".into(), |g| format!(
+                    "{:.3} ({:.3})",
+                    g,
+                    c.heldout_margin.unwrap_or(0.0)
+                )),
+                if c.selected { "**yes**" } else { "" },
+                c.detail
+            );
+        }
+        if let Some(r) = d.rounds.get(1) {
+            let left: Vec<&str> = r
+                .candidates
+                .iter()
+                .filter(|c| c.z > crate::diagnose::Z_SCREEN)
+                .map(|c| c.name.as_str())
+                .collect();
+            let _ = writeln!(
+                md,
+                "\nSecond round, on the augmented model's residual: {}.",
+                if left.is_empty() {
+                    "nothing left above the screen".to_string()
+                } else {
+                    format!("signatures left: {}", left.join(", "))
+                }
+            );
+        }
+    }
     if !id.warnings.is_empty() {
         let _ = writeln!(md, "\n## What the data cannot tell\n");
         for w in &id.warnings {
