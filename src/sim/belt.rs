@@ -185,8 +185,16 @@ impl BeltSystem {
             return if mode.past_vmax { (tp.tmin_p, 0.0) } else { (tp.ts_p - slope * u, -slope) };
         }
         // Beyond u = 0 (the far side of the switching surface, reached only inside a
-        // step) the branch continues as its tangent: smooth, and finite whatever the
-        // parameters (exp(-u/t1) would overflow for a tiny t1).
+        // step) T- continues analytically, which keeps the steps that straddle the
+        // surface as accurate as any; where exp(-u/t1) would grow past e^30 (a tiny t1
+        // in a trial fit), and for Stribeck, the branch continues as its tangent.
+        if sign < 0.0 {
+            let tm = &self.model.friction.t_minus;
+            if u >= 0.0 || -u / tm.t1.min(tm.t2) < 30.0 {
+                let (e1, e2) = ((-u / tm.t1).exp(), (-u / tm.t2).exp());
+                return (tm.tinf_n + tm.a1 * e1 + tm.a2 * e2, -tm.a1 / tm.t1 * e1 - tm.a2 / tm.t2 * e2);
+            }
+        }
         let uc = u.max(0.0);
         let t = self.model.branch(sign, uc);
         let slope = if sign > 0.0 {
