@@ -326,10 +326,16 @@ impl RigFile {
         })
     }
 
-    /// Warn about recording entries that name no given file (a typo loses a belt speed).
+    /// Warn about recording entries that name no given file (a typo loses a belt speed),
+    /// only when a given recording has no entry of its own: a rig file may list many
+    /// recordings, but an entry that names none while a recording goes without is
+    /// likely a typo that cost it its belt speed.
     pub fn unused_entries(&self, inputs: &[&Path]) -> Vec<String> {
         let names: Vec<String> =
             inputs.iter().filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned())).collect();
+        if names.iter().all(|n| self.recordings.contains_key(n)) {
+            return Vec::new();
+        }
         self.recordings
             .keys()
             .filter(|k| !names.contains(k))
@@ -421,4 +427,27 @@ fn resample(t: &[f64], y: &[f64], t0: f64, dt: f64) -> Vec<f64> {
         out.push(y[j] + a * (y[j + 1] - y[j]));
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const RIG: &str =
+        "kind = \"belt\"\n[rig]\nm = 1\nJ = 1\nr = 1\nk1 = 1\nk2 = 1\nk3 = 1\n[belt]\nv_b = 0.1\n\
+                       [recordings.\"a.csv\"]\nv_b = 0.2\n[recordings.\"b.csv\"]\nv_b = -0.2\n";
+
+    #[test]
+    fn unused_entries_are_said_only_when_a_recording_goes_without() {
+        let rig = parse_rig(RIG, "rig.toml").unwrap();
+        assert!(rig.unused_entries(&[Path::new("a.csv")]).is_empty());
+        let w = rig.unused_entries(&[Path::new("a_typo.csv")]);
+        assert_eq!(w.len(), 2, "{w:?}");
+        assert!(
+            w[0].contains("line 11") && w[0].contains("`recordings.a.csv` names no recording given"),
+            "{w:?}"
+        );
+        assert_eq!(rig.v_b(Path::new("dir/b.csv")).unwrap(), -0.2);
+        assert_eq!(rig.v_b(Path::new("c.csv")).unwrap(), 0.1);
+    }
 }
