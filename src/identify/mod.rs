@@ -211,6 +211,19 @@ pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identi
     // constant below the slowest slip the guarded samples saw is not something those
     // samples could tell: it starts at that speed, where the motion can move it.
     let mut start = equation_error.clone();
+    // A branch seen in a tenth of the other's samples or fewer (reversals only) gives
+    // the refinement a poor start: it starts from the mirror of the other instead.
+    let count = |s: f64| obs.iter().filter(|o| o.sign == s && o.u > 0.0).count();
+    let (np, nn) = (count(1.0), count(-1.0));
+    if start.identified[0] && start.identified[3] && (10 * np <= nn || 10 * nn <= np) {
+        let weak = if 10 * np <= nn { 0 } else { 3 };
+        let mut mirrored = start.clone();
+        for i in if weak == 0 { 0..3 } else { 3..8 } {
+            mirrored.identified[i] = false;
+        }
+        mirror_missing(&mut mirrored, &signals, &rig.rig);
+        start.params = mirrored.params;
+    }
     let mut slow: Vec<f64> = obs.iter().filter(|o| o.sign < 0.0 && o.u > 0.0).map(|o| o.u).collect();
     slow.sort_by(f64::total_cmp);
     if let Some(&u5) = slow.get(slow.len() / 20) {
