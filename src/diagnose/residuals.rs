@@ -10,6 +10,7 @@
 use crate::identify::reconstruct::Signals;
 use crate::model::BeltModel;
 use crate::signal::savgol;
+use crate::sim::belt::BeltSystem;
 
 /// A slip sample: the friction residual and what the effects' signatures regress on.
 #[derive(Clone, Copy, Debug)]
@@ -58,25 +59,20 @@ pub struct Residuals {
     pub breakaway_rmse: f64,
 }
 
-/// The model's belt velocity at t.
-fn belt(model: &BeltModel, v_b: f64, t: f64) -> f64 {
-    match &model.effects.belt_speed_ripple {
-        Some(r) => v_b * (1.0 + r.eps * (2.0 * std::f64::consts::PI * r.f * t + r.psi).sin()),
-        None => v_b,
-    }
-}
-
 /// Residuals of `model` on the recordings.
 pub fn residuals(model: &BeltModel, signals: &[Signals]) -> Residuals {
     let mut out = Residuals::default();
     let rig = &model.rig;
     let mu0 = model.friction.mu0;
     let e = &model.effects;
-    let fade = |s: f64| e.fade.as_ref().map_or(1.0, |f| 1.0 - f.d * (1.0 - (-s / f.s0).exp()));
-    let dwell = |ts: f64| e.dwell_time.as_ref().map_or(1.0, |d| 1.0 + d.g * (1.0 - (-ts / d.tau).exp()));
     let (mut f2, mut nf, mut b2, mut nb) = (0.0, 0usize, 0.0, 0usize);
     let mut phase_id = 0;
     for sig in signals {
+        // The simulator's own definitions of the belt speed, fade and dwell factors.
+        let sys = BeltSystem::new(model.clone(), sig.v_b);
+        let belt = |t: f64| sys.belt(t).0;
+        let fade = |s: f64| sys.fade(s);
+        let dwell = |ts: f64| sys.dwell(ts).0;
         let n = sig.t.len();
         let dt = sig.dt;
         out.dt = dt;
@@ -98,7 +94,7 @@ pub fn residuals(model: &BeltModel, signals: &[Signals]) -> Residuals {
         let mut law = vec![f64::NAN; n];
         let mut sdist = vec![0.0; n];
         for i in 0..n {
-            let vb = belt(model, sig.v_b, sig.t[i]);
+            let vb = belt(sig.t[i]);
             let v_rel = sig.v[i] - vb;
             let sign = v_rel.signum();
             let u = v_rel.abs();
@@ -134,7 +130,7 @@ pub fn residuals(model: &BeltModel, signals: &[Signals]) -> Residuals {
             if k % stride != 0 || !r.is_finite() {
                 continue;
             }
-            let vb = belt(model, sig.v_b, sig.t[i]);
+            let vb = belt(sig.t[i]);
             let v_rel = sig.v[i] - vb;
             let (sign, u) = (v_rel.signum(), v_rel.abs());
             let h = 1e-6 * (u + 1e-3);
@@ -171,9 +167,7 @@ pub fn residuals(model: &BeltModel, signals: &[Signals]) -> Residuals {
                 let pts: Vec<(f64, f64)> = (s + trim..e2 - trim)
                     .map(|j| {
                         if j > s + trim {
-                            xb += 0.5
-                                * (belt(model, sig.v_b, sig.t[j]) + belt(model, sig.v_b, sig.t[j - 1]))
-                                * dt;
+                            xb += 0.5 * (belt(sig.t[j]) + belt(sig.t[j - 1])) * dt;
                         }
                         (sig.t[j], sig.x_meas[j] - xb)
                     })
@@ -187,7 +181,7 @@ pub fn residuals(model: &BeltModel, signals: &[Signals]) -> Residuals {
         if let Ok(ydd) = savgol::savgol_filter(&sig.y, sig.info.window, 4.min(sig.info.window - 2), 2, dt) {
             let big_m = rig.big_m();
             for i in (sig.info.window..n.saturating_sub(sig.info.window)).step_by(stride) {
-                let v = if stuck[i] { belt(model, sig.v_b, sig.t[i]) } else { sig.v[i] };
+                let v = if stuck[i] { belt(sig.t[i]) } else { sig.v[i] };
                 let pivot = e.pivot_friction.as_ref().map_or(0.0, |p| -p.fp * (sig.w[i] / 1e-3).tanh());
                 let rhs = rig.k2 * (sig.x[i] - sig.y[i]) + rig.c1 * (v - sig.w[i])
                     - rig.k3 * sig.y[i]

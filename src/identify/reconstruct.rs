@@ -97,11 +97,12 @@ pub fn reconstruct(rec: &Recording, rig: &RigFile) -> Result<Signals> {
     let sos = ellip::ellip_sos(rig.filter.order, rig.filter.rp, rig.filter.rs, cutoff / (fs / 2.0))
         .map_err(|e| sig_err(rec, "elliptic design", e))?;
     let p = rig.derivative.polyorder;
+    let seg_window = segmentation_window(nf_x.sigma, rec.dt, rec.v_b);
     // The low-pass has already taken the noise out: the Savitzky-Golay stencil only
     // differentiates, so it is short (the segmentation window, at least p + 3).
     let half = match rig.derivative.window {
         Some(w) => ((w * fs / 2.0).round() as usize).max(p / 2 + 1),
-        None => segmentation_window(nf_x.sigma, rec.dt, rec.v_b).max(p + 3) / 2,
+        None => seg_window.max(p + 3) / 2,
     };
     let window = 2 * half + 1;
     if rec.len() < 4 * window {
@@ -152,7 +153,6 @@ pub fn reconstruct(rec: &Recording, rig: &RigFile) -> Result<Signals> {
     // Savitzky-Golay derivative of the raw displacement, just long enough that its
     // noise (4 sigma) stays below 2 % of the belt speed. The smoother signals above
     // would blur the ends of every stick phase over their long window.
-    let seg_window = segmentation_window(nf_x.sigma, rec.dt, rec.v_b);
     let v_seg =
         savgol::savgol_filter(&rec.x, seg_window, 2, 1, rec.dt).map_err(|e| sig_err(rec, "derivative", e))?;
     let w3 = seg_window as f64;

@@ -523,9 +523,3 @@ pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settin
         samples,
     })
 }
-
-/// The output-error cost per sample of a parameter vector, with every segment's
-/// initial state solved: what the refinement minimises (for checks and reports).
-pub fn cost_per_sample(rig: &BeltRig, signals: &[Signals], params: &Params, settings: &Settings) -> f64 {
-    segments_cost(&belt_model(rig, params), &segments(signals), settings)
-}

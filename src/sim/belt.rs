@@ -114,7 +114,8 @@ impl BeltSystem {
         }
     }
 
-    fn fade(&self, s: f64) -> f64 {
+    /// The `fade` factor after sliding `s`.
+    pub fn fade(&self, s: f64) -> f64 {
         match &self.model.effects.fade {
             Some(f) => 1.0 - f.d * (1.0 - (-s / f.s0).exp()),
             None => 1.0,
@@ -122,7 +123,7 @@ impl BeltSystem {
     }
 
     /// `dwell_time` factor and its rate after `ts` in stick.
-    fn dwell(&self, ts: f64) -> (f64, f64) {
+    pub fn dwell(&self, ts: f64) -> (f64, f64) {
         match &self.model.effects.dwell_time {
             Some(d) => {
                 let e = (-ts.max(0.0) / d.tau).exp();
