@@ -7,6 +7,13 @@ Writes small CSV files to fixtures/scipy/signal/, each with a `# ` comment heade
 * ellip_sos.csv        scipy.signal.ellip(N, rp, rs, Wn, output='sos') for N in 1..12,
                        Wn in {0.01, 0.05, 0.2, 0.5, 0.9} and three (rp, rs) pairs, one
                        row per section, in SciPy's section order.
+* lowpass_sos.csv      scipy.signal.butter(N, Wn, output='sos') (kind 0, rp 0) and
+                       scipy.signal.cheby1(N, rp, Wn, output='sos') (kind 1) for N in
+                       1..12 and the ELLIP_WN cutoffs, one row per section.
+* decimate.csv         scipy.signal.decimate(x, q) (the default: Chebyshev I of order 8,
+                       zero phase) for q in DECIMATE_Q, column q{q}, padded with NaN.
+* gradient.csv         numpy.gradient(x, DT) (central differences, one-sided at the ends),
+                       and of that again: the EMPS benchmark's `diffcent` twice.
 * signal_input.csv     the deterministic noisy test signal x (2000 samples, dt = 1 ms,
                        rounded to 1e-6 so that the CSV holds it exactly).
 * sosfiltfilt_sos.csv  two elliptic designs (even and odd order) and their sosfilt_zi.
@@ -52,6 +59,8 @@ N_REALDIFF = 1000
 ELLIP_ORDERS = range(1, 13)
 ELLIP_WN = (0.01, 0.05, 0.2, 0.5, 0.9)
 ELLIP_RIPPLE = ((0.1, 40.0), (1.0, 80.0), (3.0, 20.0))
+CHEBY1_RIPPLE = (0.05, 0.5, 3.0)
+DECIMATE_Q = (2, 5, 10)
 FILTFILT_DESIGNS = ((4, 0.1, 60.0, 0.05), (7, 0.5, 80.0, 0.2))
 SAVGOL_COEFFS = (
     (1, 0, 0, 1.0),
@@ -182,7 +191,28 @@ def main():
     write("ellip_sos.csv", "scipy.signal.ellip(order, rp, rs, wn, output='sos'), one row per section",
           ["order", "rp", "rs", "wn", "section", "b0", "b1", "b2", "a0", "a1", "a2"], rows)
 
+    rows = []
+    for order in ELLIP_ORDERS:
+        for wn in ELLIP_WN:
+            sos = signal.butter(order, wn, output="sos")
+            rows += [[0, order, 0.0, wn, i, *s] for i, s in enumerate(sos)]
+            for rp in CHEBY1_RIPPLE:
+                sos = signal.cheby1(order, rp, wn, output="sos")
+                rows += [[1, order, rp, wn, i, *s] for i, s in enumerate(sos)]
+    write("lowpass_sos.csv", "kind 0: scipy.signal.butter(order, wn, output='sos'); kind 1: "
+          "scipy.signal.cheby1(order, rp, wn, output='sos'); one row per section",
+          ["kind", "order", "rp", "wn", "section", "b0", "b1", "b2", "a0", "a1", "a2"], rows)
+
     x = test_signal()
+    cols = []
+    for q in DECIMATE_Q:
+        y = signal.decimate(x, q)
+        cols.append(np.concatenate([y, np.full(len(x) - len(y), np.nan)]))
+    write("decimate.csv", "scipy.signal.decimate(x, q) of signal_input.csv, column q{q}, NaN past "
+          "its end", [f"q{q}" for q in DECIMATE_Q], np.column_stack(cols))
+    d1 = np.gradient(x, DT)
+    write("gradient.csv", f"numpy.gradient(x, {DT}) and numpy.gradient of that again",
+          ["d1", "d2"], np.column_stack([d1, np.gradient(d1, DT)]))
     write("signal_input.csv",
           f"test signal: sin(2 pi 3 t) + 0.4 sin(2 pi 17 t + 0.3) + 0.05 N(0,1), t = k * {DT}, "
           "rounded to 1e-6", ["x"], [[v] for v in x])

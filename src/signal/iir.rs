@@ -1,7 +1,7 @@
 //! Second-order-section filtering as SciPy does it: `sosfilt` (direct form II transposed
 //! per section), `sosfilt_zi` (steady-state initial conditions) and the zero-phase
 //! `sosfiltfilt` (its "pad" method: odd extension, forward pass, backward pass).
-//! Sections are `[b0, b1, b2, a0, a1, a2]` with a0 = 1, as [`super::ellip::ellip_sos`]
+//! Sections are `[b0, b1, b2, a0, a1, a2]` with a0 = 1, as [`super::design::ellip_sos`]
 //! returns them.
 
 /// SciPy's `_validate_sos`: at least one section, every a0 exactly 1 (the filter loop
@@ -130,6 +130,18 @@ pub fn sosfiltfilt(sos: &[[f64; 6]], x: &[f64], padlen: Option<usize>) -> Result
     forward_backward(sos, sos, x, edge).map_err(|e| format!("sosfiltfilt: {e}"))
 }
 
+/// Low-pass and keep every `q`-th sample, `scipy.signal.decimate(x, q)` with its
+/// defaults: a Chebyshev type I filter of order 8 with 0.05 dB ripple up to 0.8 of the
+/// new Nyquist frequency, run forward and backward, then `y[::q]`.
+pub fn decimate(x: &[f64], q: usize) -> Result<Vec<f64>, String> {
+    if q < 2 {
+        return Ok(x.to_vec());
+    }
+    let sos = super::design::cheby1_sos(8, 0.05, 0.8 / q as f64)?;
+    let y = sosfiltfilt(&sos, x, None).map_err(|e| format!("decimate by {q}: {e}"))?;
+    Ok(y.into_iter().step_by(q).collect())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -194,6 +206,19 @@ mod tests {
             let err = fixture::worst_relative(&got, &table.column(name));
             eprintln!("{name}: worst relative error {err:.2e}");
             assert!(err < 1e-9, "{name}: {err:e}");
+        }
+    }
+
+    #[test]
+    fn decimate_matches_scipy() {
+        let x = fixture::read("signal_input.csv").column("x");
+        let table = fixture::read("decimate.csv");
+        for q in [2, 5, 10] {
+            let want: Vec<f64> = table.column(&format!("q{q}")).into_iter().filter(|v| !v.is_nan()).collect();
+            let got = decimate(&x, q).unwrap();
+            let err = fixture::worst_relative(&got, &want);
+            eprintln!("decimate by {q}: worst relative error {err:.2e}");
+            assert!(err < 1e-9, "q {q}: {err:e}");
         }
     }
 

@@ -4,16 +4,32 @@
 //! counterpart to 1e-9 relative, checked against fixtures that
 //! `scripts/scipy_signal_fixtures.py` writes to `fixtures/scipy/signal/`.
 //!
-//! [`ellip`] designs the low-pass, [`iir`] runs it (`sosfilt`, zero-phase `sosfiltfilt`),
+//! [`design`] designs the low-pass (elliptic, Butterworth, Chebyshev I), [`iir`] runs it (`sosfilt`, zero-phase `sosfiltfilt`),
 //! [`savgol`] is the Savitzky-Golay smoother and differentiator, and [`realdiff`] the
 //! lag differentiator run forward and backward.
 
-pub mod ellip;
+pub mod design;
 pub mod iir;
 pub mod noise;
 pub mod realdiff;
 pub mod savgol;
 pub mod spectrum;
+
+/// Central differences with one-sided ones at the ends, `numpy.gradient(y, dt)` (the EMPS
+/// benchmark's `diffcent`): the derivative its reference identification uses.
+pub fn central_difference(y: &[f64], dt: f64) -> Vec<f64> {
+    let n = y.len();
+    if n < 2 {
+        return vec![0.0; n];
+    }
+    (0..n)
+        .map(|i| match i {
+            0 => (y[1] - y[0]) / dt,
+            _ if i == n - 1 => (y[n - 1] - y[n - 2]) / dt,
+            _ => (y[i + 1] - y[i - 1]) / (2.0 * dt),
+        })
+        .collect()
+}
 
 /// The CSV fixtures of `scripts/scipy_signal_fixtures.py`, read with std only: `#` lines
 /// are comments, then a header row and comma-separated numbers.
@@ -59,5 +75,22 @@ pub(crate) mod fixture {
         assert_eq!(got.len(), want.len(), "lengths differ");
         let scale = want.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
         got.iter().zip(want).fold(0.0_f64, |m, (g, w)| m.max((g - w).abs())) / scale
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn central_difference_matches_numpy_gradient() {
+        let x = fixture::read("signal_input.csv").column("x");
+        let want = fixture::read("gradient.csv");
+        let d1 = central_difference(&x, 1e-3);
+        let d2 = central_difference(&d1, 1e-3);
+        for (got, name) in [(&d1, "d1"), (&d2, "d2")] {
+            let err = fixture::worst_relative(got, &want.column(name));
+            assert!(err < 1e-12, "{name}: {err:e}");
+        }
     }
 }

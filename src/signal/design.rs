@@ -1,7 +1,10 @@
-//! Elliptic (Cauer) low-pass design in second-order sections, equal to
-//! `scipy.signal.ellip(N, rp, rs, Wn, btype='low', analog=False, output='sos')`.
+//! Digital low-pass designs in second-order sections, each equal to SciPy's
+//! (`output='sos'`, `btype='low'`, `analog=False`): the elliptic (Cauer) filter the
+//! paper uses, `scipy.signal.ellip`; the Butterworth filter of the EMPS benchmark's
+//! reference identification, `scipy.signal.butter`; and the Chebyshev type I filter
+//! that `scipy.signal.decimate` runs before it downsamples, `scipy.signal.cheby1`.
 //!
-//! The chain is SciPy's: the analog prototype `ellipap` (Orfanidis, "Lecture notes on
+//! The chain is SciPy's: the analog prototype (`buttap`, `cheb1ap`, `ellipap` (Orfanidis, "Lecture notes on
 //! elliptic filter design", 2006, eqs. 49 and 56; Lutovac, Tosic and Evans, "Filter design
 //! for signal processing", ch. 5 and 12), the prewarped frequency scaling `lp2lp_zpk`, the
 //! bilinear transform `bilinear_zpk` at fs = 2, and `zpk2sos` with the 'nearest' pairing.
@@ -433,24 +436,64 @@ fn zpk2sos(z: &[Complex], p: &[Complex], k: f64) -> Result<Vec<[f64; 6]>, String
     Ok(sos)
 }
 
+/// The cutoff of a digital design, prewarped for the bilinear transform at fs = 2.
+fn check_design(name: &str, order: usize, wn: f64) -> Result<f64, String> {
+    if !(1..=12).contains(&order) {
+        return Err(format!("{name}: order must be in 1..=12, got {order}"));
+    }
+    if !(wn > 0.0 && wn < 1.0) {
+        return Err(format!("{name}: cutoff Wn must be in (0, 1) (fraction of Nyquist), got {wn}"));
+    }
+    Ok(2.0 * 2.0 * (PI * wn / 2.0).tan())
+}
+
+/// The angles `pi m / (2 n)`, m = -n+1, -n+3, ..., n-1, of the all-pole prototypes.
+fn pole_angles(n: usize) -> impl Iterator<Item = f64> {
+    (0..n).map(move |i| PI * (2.0 * i as f64 - n as f64 + 1.0) / (2.0 * n as f64))
+}
+
+/// Digital Butterworth low-pass of order `order` (1..=12) with its -3 dB point at `wn`
+/// (a fraction of the Nyquist frequency), as `scipy.signal.butter(order, wn,
+/// output='sos')`: the poles of `buttap`, `-exp(i theta)`, through the same bilinear chain.
+pub fn butter_sos(order: usize, wn: f64) -> Result<Vec<[f64; 6]>, String> {
+    let warped = check_design("butter", order, wn)?;
+    let p: Vec<Complex> = pole_angles(order).map(|th| -Complex::new(th.cos(), th.sin())).collect();
+    let (z, p, k) = lowpass_bilinear(&[], &p, 1.0, warped);
+    zpk2sos(&z, &p, k)
+}
+
+/// Digital Chebyshev type I low-pass with `rp_db` of passband ripple, the edge of the
+/// ripple band at `wn`, as `scipy.signal.cheby1(order, rp_db, wn, output='sos')`: the
+/// poles of `cheb1ap`, `-sinh(mu + i theta)`, through the same bilinear chain.
+pub fn cheby1_sos(order: usize, rp_db: f64, wn: f64) -> Result<Vec<[f64; 6]>, String> {
+    let warped = check_design("cheby1", order, wn)?;
+    if !(rp_db > 0.0) || !rp_db.is_finite() {
+        return Err(format!("cheby1: passband ripple rp must be a positive number of dB, got {rp_db}"));
+    }
+    let eps = pow10m1(0.1 * rp_db).sqrt();
+    let mu = (1.0 / eps).asinh() / order as f64;
+    let p: Vec<Complex> =
+        pole_angles(order).map(|th| -Complex::new(mu.sinh() * th.cos(), mu.cosh() * th.sin())).collect();
+    let mut k = product(&p.iter().map(|&x| -x).collect::<Vec<_>>()).re;
+    if order.is_multiple_of(2) {
+        k /= (1.0 + eps * eps).sqrt();
+    }
+    let (z, p, k) = lowpass_bilinear(&[], &p, k, warped);
+    zpk2sos(&z, &p, k)
+}
+
 /// Digital elliptic low-pass of order `order` (1..=12) with `rp_db` of passband ripple,
 /// `rs_db` of stopband attenuation and cutoff `wn` as a fraction of the Nyquist frequency,
 /// as second-order sections `[b0, b1, b2, 1, a1, a2]` in SciPy's order.
 pub fn ellip_sos(order: usize, rp_db: f64, rs_db: f64, wn: f64) -> Result<Vec<[f64; 6]>, String> {
-    if !(1..=12).contains(&order) {
-        return Err(format!("ellip: order must be in 1..=12, got {order}"));
-    }
+    let warped = check_design("ellip", order, wn)?;
     if !(rp_db > 0.0) || !rp_db.is_finite() {
         return Err(format!("ellip: passband ripple rp must be a positive number of dB, got {rp_db}"));
     }
     if !(rs_db > rp_db) || !rs_db.is_finite() {
         return Err(format!("ellip: stopband attenuation rs must exceed rp ({rp_db} dB), got {rs_db}"));
     }
-    if !(wn > 0.0 && wn < 1.0) {
-        return Err(format!("ellip: cutoff Wn must be in (0, 1) (fraction of Nyquist), got {wn}"));
-    }
     let (z, p, k) = ellipap(order, rp_db, rs_db)?;
-    let warped = 2.0 * 2.0 * (PI * wn / 2.0).tan();
     let (z, p, k) = lowpass_bilinear(&z, &p, k, warped);
     zpk2sos(&z, &p, k)
 }
@@ -460,45 +503,56 @@ mod tests {
     use super::*;
     use crate::signal::fixture;
 
-    #[test]
-    fn matches_scipy_ellip_sos() {
-        let table = fixture::read("ellip_sos.csv");
+    /// Design every row group of a fixture (one row per section, `section` counting from
+    /// 0) with `design` and compare each coefficient relative to its section's largest;
+    /// returns the number of designs and the worst error.
+    fn compare(name: &str, design: impl Fn(&[f64], &dyn Fn(&str) -> usize) -> Vec<[f64; 6]>) -> (usize, f64) {
+        let table = fixture::read(name);
         let col = |name: &str| table.column_index(name);
-        let (n, rp, rs, wn, sec) = (col("order"), col("rp"), col("rs"), col("wn"), col("section"));
+        let sec = col("section");
         let coef: Vec<usize> = ["b0", "b1", "b2", "a0", "a1", "a2"].iter().map(|c| col(c)).collect();
-        let mut worst = 0.0_f64;
-        let mut designs = 0;
-        let mut row = 0;
+        let (mut worst, mut designs, mut row) = (0.0_f64, 0, 0);
         while row < table.rows.len() {
-            let r = &table.rows[row];
-            let sos = ellip_sos(r[n] as usize, r[rp], r[rs], r[wn]).unwrap();
+            let sos = design(&table.rows[row], &col);
             designs += 1;
             for (i, s) in sos.iter().enumerate() {
                 let want = &table.rows[row + i];
-                assert_eq!(want[sec] as usize, i, "section count differs at design row {row}");
+                assert_eq!(want[sec] as usize, i, "{name}: section count differs at row {row}");
                 let scale = coef.iter().map(|&c| want[c].abs()).fold(0.0, f64::max);
                 for (j, &c) in coef.iter().enumerate() {
                     let err = (s[j] - want[c]).abs() / scale;
                     worst = worst.max(err);
-                    assert!(
-                        err < 1e-9,
-                        "N={} rp={} rs={} Wn={} section {i} coef {j}: {} vs {}",
-                        r[n],
-                        r[rp],
-                        r[rs],
-                        r[wn],
-                        s[j],
-                        want[c]
-                    );
+                    assert!(err < 1e-9, "{name} row {}: coef {j}: {} vs {}", row + i, s[j], want[c]);
                 }
             }
             row += sos.len();
             assert!(
                 row >= table.rows.len() || table.rows[row][sec] == 0.0,
-                "more sections in SciPy at row {row}"
+                "{name}: more sections at row {row}"
             );
         }
-        eprintln!("ellip_sos: {designs} designs, worst relative error {worst:.2e}");
+        (designs, worst)
+    }
+
+    #[test]
+    fn matches_scipy_ellip_sos() {
+        let (n, worst) = compare("ellip_sos.csv", |r, col| {
+            ellip_sos(r[col("order")] as usize, r[col("rp")], r[col("rs")], r[col("wn")]).unwrap()
+        });
+        eprintln!("ellip_sos: {n} designs, worst relative error {worst:.2e}");
+    }
+
+    #[test]
+    fn matches_scipy_butter_and_cheby1_sos() {
+        let (n, worst) = compare("lowpass_sos.csv", |r, col| {
+            let (order, wn) = (r[col("order")] as usize, r[col("wn")]);
+            match r[col("kind")] as u8 {
+                0 => butter_sos(order, wn).unwrap(),
+                _ => cheby1_sos(order, r[col("rp")], wn).unwrap(),
+            }
+        });
+        assert_eq!(n, 12 * 5 * 4);
+        eprintln!("butter_sos, cheby1_sos: {n} designs, worst relative error {worst:.2e}");
     }
 
     #[test]
@@ -521,5 +575,8 @@ mod tests {
         assert!(ellip_sos(4, 1.0, 0.5, 0.2).unwrap_err().contains("rs"));
         assert!(ellip_sos(4, 1.0, 40.0, 1.0).unwrap_err().contains("Wn"));
         assert!(ellip_sos(4, 1.0, 40.0, f64::NAN).unwrap_err().contains("Wn"));
+        assert!(butter_sos(0, 0.2).unwrap_err().contains("order"));
+        assert!(cheby1_sos(4, -1.0, 0.2).unwrap_err().contains("rp"));
+        assert!(cheby1_sos(4, 1.0, 0.0).unwrap_err().contains("Wn"));
     }
 }
