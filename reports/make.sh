@@ -8,3 +8,4 @@ f=fixtures/models
 "$bin" identify $f/si_pos_noisy.csv $f/si_neg_noisy.csv --rig $f/si_rig.toml --out reports/si
 "$bin" identify $f/effect_pivot_friction_noisy.csv --rig $f/si_rig.toml --out reports/effect_pivot_friction
 "$bin" simulate --preset paper --out reports/paper/run.csv
+"$bin" identify fixtures/emps/emps_estimation.csv --rig fixtures/emps/emps_rig.toml --out reports/emps

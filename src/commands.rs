@@ -294,6 +294,12 @@ pub fn identify(
     for name in crate::report::identify::FILES {
         io::check_not_input(&opts.out.join(name), &inputs)?;
     }
+    if let io::rig::AnyRig::DrivenMass(rig) = io::rig::read_any_rig(&opts.rig)? {
+        let id =
+            crate::identify::driven::identify_driven(&opts.recordings, &rig, !opts.no_diagnose, progress)?;
+        progress("writing the report");
+        return crate::report::driven::write(&opts.out, &id);
+    }
     let stage = match opts.method {
         MethodArg::EquationError => crate::identify::Stage::EquationError,
         MethodArg::OutputError => crate::identify::Stage::OutputError,

@@ -16,6 +16,7 @@
 //! 3. **Refit and second round.** The selected effect is refitted on all data; the
 //!    augmented model's residuals are screened again to say whether anything is left.
 
+pub mod driven;
 pub mod effects;
 pub mod residuals;
 pub mod stats;

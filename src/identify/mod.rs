@@ -5,6 +5,7 @@
 //! ([`fit`]), refine them through the simulator by output error ([`refine`]), and
 //! validate the result by simulation ([`validate`]).
 
+pub mod driven;
 pub mod fit;
 pub mod lm;
 pub mod reconstruct;

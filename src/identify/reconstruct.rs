@@ -4,7 +4,7 @@
 
 use crate::error::{Error, InputError, Result};
 use crate::io::rig::{Recording, RigFile};
-use crate::signal::{design, iir, realdiff, savgol, spectrum};
+use crate::signal::{iir, realdiff, savgol, spectrum};
 
 /// A recording after filtering and differentiation, with its friction force.
 #[derive(Clone, Debug)]
@@ -94,8 +94,7 @@ pub fn reconstruct(rec: &Recording, rig: &RigFile) -> Result<Signals> {
         }
         None => (nf_x.cutoff.max(nf_y.cutoff), true),
     };
-    let sos = design::ellip_sos(rig.filter.order, rig.filter.rp, rig.filter.rs, cutoff / (fs / 2.0))
-        .map_err(|e| sig_err(rec, "elliptic design", e))?;
+    let sos = rig.filter.sos(cutoff / (fs / 2.0)).map_err(|e| sig_err(rec, "filter design", e))?;
     let p = rig.derivative.polyorder;
     let seg_window = segmentation_window(nf_x.sigma, rec.dt, rec.v_b);
     // The low-pass has already taken the noise out: the Savitzky-Golay stencil only

@@ -228,7 +228,7 @@ pub enum Transform {
 }
 
 impl Transform {
-    fn z(self, v: f64) -> f64 {
+    pub fn z(self, v: f64) -> f64 {
         match self {
             Transform::Log => v.max(1e-300).ln(),
             Transform::Logit => Transform::Between(0.0, 1.0).z(v),
@@ -239,7 +239,7 @@ impl Transform {
             }
         }
     }
-    fn value(self, z: f64) -> f64 {
+    pub fn value(self, z: f64) -> f64 {
         match self {
             Transform::Log => z.exp(),
             Transform::Logit => Transform::Between(0.0, 1.0).value(z),
@@ -248,7 +248,7 @@ impl Transform {
         }
     }
     /// d value / d z, to carry standard errors back.
-    fn slope(self, v: f64) -> f64 {
+    pub fn slope(self, v: f64) -> f64 {
         match self {
             Transform::Log => v,
             Transform::Logit => Transform::Between(0.0, 1.0).slope(v),

@@ -2,6 +2,7 @@
 //! into place, so an interrupted run never leaves half a file, and no output may be one
 //! of the run's inputs.
 
+pub mod driven;
 pub mod rig;
 pub mod tomlfile;
 

@@ -89,10 +89,14 @@ impl Default for Sampling {
     }
 }
 
-/// The zero-phase elliptic low-pass (the paper's filter).
+/// The zero-phase low-pass: elliptic (the paper's filter) or Butterworth (the EMPS
+/// benchmark's).
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FilterSpec {
+    /// `elliptic` or `butterworth`.
+    #[serde(default = "default_design")]
+    pub design: String,
     /// Cutoff [Hz]; absent: from the noise floor of each recording's spectrum.
     pub cutoff: Option<f64>,
     #[serde(default = "default_order")]
@@ -105,6 +109,9 @@ pub struct FilterSpec {
     pub rs: f64,
 }
 
+fn default_design() -> String {
+    "elliptic".into()
+}
 fn default_order() -> usize {
     4
 }
@@ -117,7 +124,24 @@ fn default_rs() -> f64 {
 
 impl Default for FilterSpec {
     fn default() -> Self {
-        FilterSpec { cutoff: None, order: default_order(), rp: default_rp(), rs: default_rs() }
+        FilterSpec {
+            design: default_design(),
+            cutoff: None,
+            order: default_order(),
+            rp: default_rp(),
+            rs: default_rs(),
+        }
+    }
+}
+
+impl FilterSpec {
+    /// The sections of this low-pass with cutoff `wn` (a fraction of Nyquist); rp and rs
+    /// apply to the elliptic design only (a Butterworth filter has neither).
+    pub fn sos(&self, wn: f64) -> std::result::Result<Vec<[f64; 6]>, String> {
+        match self.design.as_str() {
+            "butterworth" => crate::signal::design::butter_sos(self.order, wn),
+            _ => crate::signal::design::ellip_sos(self.order, self.rp, self.rs, wn),
+        }
     }
 }
 
@@ -125,7 +149,8 @@ impl Default for FilterSpec {
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DerivativeSpec {
-    /// `savgol` (Savitzky-Golay) or `real` (the paper's differentiator with a lag).
+    /// `savgol` (Savitzky-Golay), `real` (the paper's differentiator with a lag) or, on
+    /// the driven-mass rig, `central` (central differences, as the EMPS benchmark does).
     #[serde(default = "default_method")]
     pub method: String,
     /// Savitzky-Golay window [s]; absent: matched to the cutoff.
@@ -188,32 +213,58 @@ pub struct RigFile {
     text: String,
 }
 
-pub fn read_rig(path: &Path) -> Result<RigFile> {
+/// A rig file of either kind.
+#[derive(Clone, Debug)]
+pub enum AnyRig {
+    Belt(RigFile),
+    DrivenMass(super::driven::DrivenRigFile),
+}
+
+/// The rig kinds a rig file may declare.
+const KINDS: &str = "`belt` or `driven_mass`";
+
+pub fn read_any_rig(path: &Path) -> Result<AnyRig> {
     let text =
         std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
-    Ok(parse_rig(&text, &path.display().to_string())?)
+    let file = path.display().to_string();
+    Ok(match kind(&text, &file)?.as_str() {
+        "driven_mass" => AnyRig::DrivenMass(super::driven::parse_driven_rig(&text, &file)?),
+        _ => AnyRig::Belt(parse_rig(&text, &file)?),
+    })
+}
+
+pub fn read_rig(path: &Path) -> Result<RigFile> {
+    match read_any_rig(path)? {
+        AnyRig::Belt(r) => Ok(r),
+        AnyRig::DrivenMass(r) => {
+            Err(Error::Input(r.error_at("kind", "a belt rig is needed here, this is `driven_mass`".into())))
+        }
+    }
+}
+
+/// The declared kind of a rig file, one of [`KINDS`].
+fn kind(text: &str, file: &str) -> std::result::Result<String, InputError> {
+    let table: toml::Table = tomlfile::parse(text, file)?;
+    match table.get("kind").and_then(|k| k.as_str()) {
+        Some(k @ ("belt" | "driven_mass")) => Ok(k.to_string()),
+        Some(other) => Err(tomlfile::at_key(
+            text,
+            file,
+            "kind",
+            format!("rig kind `{other}` is not known: expected {KINDS}"),
+        )),
+        None => Err(InputError {
+            file: file.into(),
+            line: None,
+            field: Some("kind".into()),
+            message: format!("missing: say `kind = ...`, one of {KINDS}"),
+        }),
+    }
 }
 
 pub fn parse_rig(text: &str, file: &str) -> std::result::Result<RigFile, InputError> {
-    let table: toml::Table = tomlfile::parse(text, file)?;
-    match table.get("kind").and_then(|k| k.as_str()) {
-        Some("belt") => {}
-        Some(other) => {
-            return Err(tomlfile::at_key(
-                text,
-                file,
-                "kind",
-                format!("rig kind `{other}` is not supported here: expected `belt`"),
-            ))
-        }
-        None => {
-            return Err(InputError {
-                file: file.into(),
-                line: None,
-                field: Some("kind".into()),
-                message: "missing: say `kind = \"belt\"`".into(),
-            })
-        }
+    if kind(text, file)? != "belt" {
+        return Err(tomlfile::at_key(text, file, "kind", "a belt rig is needed here".into()));
     }
     let f: RigFileText = tomlfile::parse(text, file).map_err(|mut e| {
         if e.message.starts_with("missing field") {
@@ -241,33 +292,11 @@ pub fn parse_rig(text: &str, file: &str) -> std::result::Result<RigFile, InputEr
             );
         }
     }
-    c.add("sampling.jitter", f.sampling.jitter, (|v| v > 0.0 && v < 0.5, "must be in (0, 0.5)"));
-    if let Some(fc) = f.filter.cutoff {
-        c.add("filter.cutoff", fc, POSITIVE);
-    }
-    c.add("filter.order", f.filter.order as f64, (|v| (1.0..=12.0).contains(&v), "must be from 1 to 12"));
-    c.add("filter.rp", f.filter.rp, POSITIVE);
-    c.add("filter.rs", f.filter.rs, POSITIVE);
-    if let Some(w) = f.derivative.window {
-        c.add("derivative.window", w, POSITIVE);
-    }
-    c.add(
-        "derivative.polyorder",
-        f.derivative.polyorder as f64,
-        (|v| (2.0..=8.0).contains(&v), "must be from 2 to 8"),
-    );
-    c.add("filter.rs", f.filter.rs - f.filter.rp, (|v| v > 0.0, "must exceed the passband ripple rp"));
+    check_processing(&mut c, &f.sampling, &f.filter, &f.derivative);
     if let Some(v) = c.first_violation() {
         return Err(tomlfile::at_key(text, file, &v.path, v.message));
     }
-    if !["savgol", "real"].contains(&f.derivative.method.as_str()) {
-        return Err(tomlfile::at_key(
-            text,
-            file,
-            "derivative.method",
-            format!("unknown method `{}`: expected `savgol` or `real`", f.derivative.method),
-        ));
-    }
+    check_names(text, file, &f.filter, &f.derivative, &["savgol", "real"])?;
     Ok(RigFile {
         file: file.into(),
         rig: f.rig,
@@ -279,6 +308,42 @@ pub fn parse_rig(text: &str, file: &str) -> std::result::Result<RigFile, InputEr
         derivative: f.derivative,
         text: text.into(),
     })
+}
+
+/// Range checks on the sampling, filter and derivative settings of either rig kind.
+pub(super) fn check_processing(c: &mut Checks, s: &Sampling, f: &FilterSpec, d: &DerivativeSpec) {
+    c.add("sampling.jitter", s.jitter, (|v| v > 0.0 && v < 0.5, "must be in (0, 0.5)"));
+    if let Some(fc) = f.cutoff {
+        c.add("filter.cutoff", fc, POSITIVE);
+    }
+    c.add("filter.order", f.order as f64, (|v| (1.0..=12.0).contains(&v), "must be from 1 to 12"));
+    c.add("filter.rp", f.rp, POSITIVE);
+    c.add("filter.rs", f.rs, POSITIVE);
+    if let Some(w) = d.window {
+        c.add("derivative.window", w, POSITIVE);
+    }
+    c.add("derivative.polyorder", d.polyorder as f64, (|v| (2.0..=8.0).contains(&v), "must be from 2 to 8"));
+    c.add("filter.rs", f.rs - f.rp, (|v| v > 0.0, "must exceed the passband ripple rp"));
+}
+
+/// The filter design and derivative method must be ones this rig kind has.
+pub(super) fn check_names(
+    text: &str,
+    file: &str,
+    f: &FilterSpec,
+    d: &DerivativeSpec,
+    methods: &[&str],
+) -> std::result::Result<(), InputError> {
+    let one_of = |v: &[&str]| v.iter().map(|m| format!("`{m}`")).collect::<Vec<_>>().join(" or ");
+    if !["elliptic", "butterworth"].contains(&f.design.as_str()) {
+        let msg = format!("unknown design `{}`: expected `elliptic` or `butterworth`", f.design);
+        return Err(tomlfile::at_key(text, file, "filter.design", msg));
+    }
+    if !methods.contains(&d.method.as_str()) {
+        let msg = format!("unknown method `{}` for this rig kind: expected {}", d.method, one_of(methods));
+        return Err(tomlfile::at_key(text, file, "derivative.method", msg));
+    }
+    Ok(())
 }
 
 /// A loaded recording of the belt rig, uniformly sampled, in SI units.
@@ -353,21 +418,40 @@ impl RigFile {
 
 /// Load a recording with the rig file's channel mapping and sampling rules.
 pub fn load_recording(path: &Path, rig: &RigFile) -> Result<Recording> {
-    let table = super::read_table(path)?;
     let v_b = rig.v_b(path)?;
     let ch = &rig.channels;
+    let (file, t0, dt, mut cols) = load_channels(path, &ch.t, &[&ch.x, &ch.phi], &rig.sampling)?;
+    let phi = cols.pop().expect("two channels");
+    let x = cols.pop().expect("two channels");
+    Ok(Recording { name: stem(path), file, t0, dt, x, phi, v_b })
+}
+
+/// A recording's name in reports: its file stem.
+pub(super) fn stem(path: &Path) -> String {
+    path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "recording".into())
+}
+
+/// Read `channels` (scaled and offset) on a uniform time grid from `t`: the file name,
+/// the grid's start and step, and one column per channel.
+pub(super) fn load_channels(
+    path: &Path,
+    t: &Channel,
+    channels: &[&Channel],
+    sampling: &Sampling,
+) -> Result<(String, f64, f64, Vec<Vec<f64>>)> {
+    let table = super::read_table(path)?;
     let col = |c: &Channel| -> std::result::Result<Vec<f64>, InputError> {
         Ok(table.column(&c.column)?.iter().map(|v| c.scale * v + c.offset).collect())
     };
-    let (t, x, phi) = (col(&ch.t)?, col(&ch.x)?, col(&ch.phi)?);
-    let (t0, dt, t) = check_time(&table, &ch.t.column, &t, &rig.sampling)?;
-    let (x, phi) = match t {
-        None => (x, phi),
-        Some(t) => (resample(&t, &x, t0, dt), resample(&t, &phi, t0, dt)),
-    };
-    let name =
-        path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "recording".into());
-    Ok(Recording { name, file: table.file.clone(), t0, dt, x, phi, v_b })
+    let times = col(t)?;
+    let mut cols = channels.iter().map(|c| col(c)).collect::<std::result::Result<Vec<_>, _>>()?;
+    let (t0, dt, resampled) = check_time(&table, &t.column, &times, sampling)?;
+    if let Some(times) = resampled {
+        for c in &mut cols {
+            *c = resample(&times, c, t0, dt);
+        }
+    }
+    Ok((table.file.clone(), t0, dt, cols))
 }
 
 /// Time must increase strictly and be uniform within the jitter allowed; returns the

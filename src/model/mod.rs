@@ -272,6 +272,18 @@ impl DrivenModel {
     }
 }
 
+impl DrivenModel {
+    /// The friction force in motion at velocity `v`, `sgn(v) Fc(|v|) + Fv v` (0 at v = 0).
+    pub fn friction_force(&self, v: f64) -> f64 {
+        if v == 0.0 {
+            return 0.0;
+        }
+        let sign = v.signum();
+        let (fc, fv) = self.friction_terms(sign, v.abs());
+        sign * fc + fv * v
+    }
+}
+
 /// The drive of a driven-mass simulation.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

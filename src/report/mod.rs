@@ -22,6 +22,7 @@ fn register_font() {
     });
 }
 
+pub mod driven;
 pub mod identify;
 
 /// One line (or cloud of points) of a panel.

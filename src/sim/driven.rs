@@ -19,6 +19,8 @@ pub const DIM: usize = 4;
 #[derive(Clone, Debug)]
 pub enum Drive {
     Sine(SineDrive),
+    /// A force held constant (one sample period of a digital controller).
+    Constant(f64),
     /// Samples `u[k]` at `t0 + k dt`, linearly interpolated, held beyond the ends.
     Samples {
         t0: f64,
@@ -36,6 +38,7 @@ impl Drive {
                 let (sn, cs) = (om * t).sin_cos();
                 (s.bias + s.amplitude * sn, s.amplitude * om * cs)
             }
+            Drive::Constant(u) => (*u, 0.0),
             Drive::Samples { t0, dt, u } => {
                 let p = (t - t0) / dt;
                 if u.len() < 2 || p <= 0.0 {
@@ -52,6 +55,35 @@ impl Drive {
     }
 }
 
+/// A sampled position loop around the mass (the EMPS benchmark's controller): at each
+/// sample `k`, `c = sat(kv (kp (reference[k] - q[k]) - q'[k]), limit)` with `q'` the
+/// difference over one sample of the position averaged over two, and the force
+/// `u = gain c + bias` held until the next sample.
+#[derive(Clone, Debug)]
+pub struct Loop<'a> {
+    pub kp: f64,
+    pub kv: f64,
+    pub limit: f64,
+    pub gain: f64,
+    pub bias: f64,
+    pub reference: &'a [f64],
+    pub t0: f64,
+    pub dt: f64,
+}
+
+impl Loop<'_> {
+    /// The force at sample `k` from the positions sampled so far (`q[..=k]`; before the
+    /// first sample the position is taken as constant).
+    pub fn force(&self, k: usize, q: &[f64]) -> f64 {
+        let at = |i: isize| q[i.max(0) as usize];
+        let k = k as isize;
+        let avg = |i: isize| 0.5 * (at(i) + at(i - 1));
+        let qd = (avg(k) - avg(k - 1)) / self.dt;
+        let c = self.kv * (self.kp * (self.reference[k as usize] - at(k)) - qd);
+        self.gain * c.clamp(-self.limit, self.limit) + self.bias
+    }
+}
+
 pub struct DrivenSystem {
     pub model: DrivenModel,
     pub drive: Drive,
@@ -63,6 +95,7 @@ impl DrivenSystem {
         // Forces scale with the static friction or, without friction, with the drive.
         let drive_scale = match &drive {
             Drive::Sine(s) => s.amplitude.abs() + s.bias.abs(),
+            Drive::Constant(u) => u.abs(),
             Drive::Samples { u, .. } => u.iter().fold(0.0f64, |a, b| a.max(b.abs())),
         };
         let f_scale = model
@@ -130,7 +163,7 @@ impl HybridSystem<DIM> for DrivenSystem {
     /// A recorded drive is linear between samples: steps end on them.
     fn next_break(&self, t: f64) -> f64 {
         match &self.drive {
-            Drive::Sine(_) => f64::INFINITY,
+            Drive::Sine(_) | Drive::Constant(_) => f64::INFINITY,
             Drive::Samples { t0, dt, .. } => {
                 let k = ((t - t0) / dt).floor() + 1.0;
                 let tb = t0 + k * dt;

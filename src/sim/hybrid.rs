@@ -144,6 +144,19 @@ pub struct Stats {
     pub chatter: u64,
 }
 
+impl Stats {
+    /// Add the counts of another run.
+    pub fn add(&mut self, o: &Stats) {
+        self.steps += o.steps;
+        self.rejected += o.rejected;
+        self.switchings += o.switchings;
+        self.breakpoints += o.breakpoints;
+        self.henon_steps += o.henon_steps;
+        self.henon_fallbacks += o.henon_fallbacks;
+        self.chatter += o.chatter;
+    }
+}
+
 /// What the engine reports while it runs.
 pub trait Observer<const N: usize, M> {
     /// The state at an output time.

@@ -194,3 +194,60 @@ pub fn simulate_driven(
     rec.out.stats = stats;
     Ok(rec.out)
 }
+
+/// A closed-loop run sampled at the controller's instants.
+#[derive(Clone, Debug, Default)]
+pub struct LoopRun {
+    pub q: Vec<f64>,
+    pub qd: Vec<f64>,
+    /// The force the controller applied from each sample to the next.
+    pub u: Vec<f64>,
+    pub stats: Stats,
+}
+
+/// The last state an output grid reached.
+struct Last<const N: usize>(Option<[f64; N]>);
+
+impl<const N: usize, M> Observer<N, M> for Last<N> {
+    fn sample(&mut self, x: &[f64; N], _mode: &M) {
+        self.0 = Some(*x);
+    }
+}
+
+/// Simulate the mass under the sampled controller `lp` over its whole reference, from
+/// `q0` and `qd0`: each sample period is a run of its own under the force held, so
+/// every stick and slip inside it is switched exactly.
+pub fn simulate_closed_loop(
+    model: &DrivenModel,
+    lp: &driven::Loop,
+    q0: f64,
+    qd0: f64,
+    settings: &Settings,
+) -> Result<LoopRun, SimError> {
+    let n = lp.reference.len();
+    let mut out = LoopRun { q: Vec::with_capacity(n), qd: Vec::with_capacity(n), ..Default::default() };
+    let mut x = [0.0; driven::DIM];
+    x[driven::T] = lp.t0;
+    (x[driven::Q], x[driven::QD]) = (q0, qd0);
+    for k in 0..n {
+        out.q.push(x[driven::Q]);
+        out.qd.push(x[driven::QD]);
+        let u = lp.force(k, &out.q);
+        out.u.push(u);
+        if k + 1 == n {
+            break;
+        }
+        let sys = driven::DrivenSystem::new(model.clone(), driven::Drive::Constant(u));
+        let t_end = lp.t0 + (k + 1) as f64 * lp.dt;
+        let mut last = Last(None);
+        let stats = hybrid::run(&sys, x, t_end, Some(Grid { t0: t_end, dt: lp.dt }), settings, &mut last)?;
+        out.stats.add(&stats);
+        x = last.0.ok_or_else(|| SimError {
+            t: t_end,
+            state: format!("q = {:.6e} m, q' = {:.6e} m/s", x[driven::Q], x[driven::QD]),
+            message: "the run did not reach the next controller sample".into(),
+        })?;
+        x[driven::T] = t_end;
+    }
+    Ok(out)
+}
