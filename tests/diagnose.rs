@@ -71,3 +71,13 @@ fn belt_speed_ripple_is_found() {
 fn pivot_friction_is_found() {
     check("effect_pivot_friction_noisy.csv", "pivot_friction", &[("Fp", 0.1)]);
 }
+
+#[test]
+fn frictional_memory_is_found() {
+    check("effect_frictional_memory_noisy.csv", "frictional_memory", &[("tau", 0.005)]);
+}
+
+#[test]
+fn fade_is_found() {
+    check("effect_fade_noisy.csv", "fade", &[("d", 0.2), ("s0", 0.3)]);
+}

@@ -17,13 +17,14 @@
 //!    augmented model's residuals are screened again to say whether anything is left.
 
 pub mod effects;
+pub mod law;
 pub mod residuals;
 pub mod stats;
 
 use crate::error::Result;
-use crate::identify::fit::Params;
+use crate::identify::fit::{self, Params};
 use crate::identify::refine::{self, OeFit, Space, Transform};
-use crate::identify::{belt_model, reconstruct::Signals};
+use crate::identify::{all_observations, belt_model, reconstruct::Signals};
 use crate::model::{BeltModel, BeltRig};
 use crate::sim::Settings;
 use effects::{library, Effect};
@@ -32,7 +33,8 @@ use effects::{library, Effect};
 pub const Z_SCREEN: f64 = 3.0;
 /// BIC decrease an effect must bring.
 pub const BIC_MARGIN: f64 = 10.0;
-/// Candidates fitted per round, strongest signatures first.
+/// Candidates fitted per round, strongest signatures first, when the base model is at
+/// its noise floor (otherwise every signature present is fitted, see [`round`]).
 const MAX_FITTED: usize = 2;
 
 /// One candidate's scores.
@@ -181,7 +183,12 @@ fn round(
     let mut order: Vec<usize> =
         (0..sigs.len()).filter(|&k| sigs[k].1.z > if misfit { 0.0 } else { Z_SCREEN }).collect();
     order.sort_by(|&a, &b| sigs[b].1.z.total_cmp(&sigs[a].1.z));
-    order.truncate(MAX_FITTED);
+    // A base model off its noise floor has a residual dominated by what it lacks, and
+    // the z-scores (which take the residual for white noise) no longer rank the
+    // signatures: then every signature present is fitted.
+    if !misfit {
+        order.truncate(MAX_FITTED);
+    }
     let mut best: Option<(usize, f64, Vec<f64>)> = None;
     if !order.is_empty() && base_effect.is_none() {
         let (segs, _) = refine::fittable_segments(signals, identified);
@@ -197,6 +204,7 @@ fn round(
                 None,
             ));
         }
+        let data_start = fit::start(&all_observations(signals, rig), base);
         let none = Family { rig, effect: None };
         let build0 = |t: &[f64]| none.build(t);
         let b =
@@ -207,30 +215,42 @@ fn round(
         let margin = 3.0 * (2.0f64 / (2.0 * test_samples as f64)).sqrt();
         for (rank, &k) in order.iter().enumerate() {
             // A leader that passed with a signature at least twice the next one's
-            // stands: the weaker candidates are not fitted.
-            if rank > 0 && best.is_some() && sigs[order[0]].1.z >= 2.0 * sigs[k].1.z {
+            // stands (when the z-scores rank at all): the weaker ones are not fitted.
+            if !misfit && rank > 0 && best.is_some() && sigs[order[0]].1.z >= 2.0 * sigs[k].1.z {
                 break;
             }
             let (li, sig) = &sigs[k];
             let e = lib[*li].as_ref();
             let fam = Family { rig, effect: Some(e) };
             let build = |t: &[f64]| fam.build(t);
-            let start_base: Params = b.theta[..9].try_into().expect("nine");
-            // The start the training data like best, then the fit from there.
-            let starts = e.starts(sig);
+            // Starts: the base fit with the effect's starts on top, and the equation-error
+            // fit of base and effect together from the data's own start (the base fit
+            // alone may have absorbed the effect into its branches). The start the
+            // training data like best, then the fit from there.
+            let mut starts: Vec<Vec<f64>> = e
+                .starts(sig)
+                .into_iter()
+                .map(|st| b.theta[..9].iter().cloned().chain(st).collect())
+                .collect();
+            let mut law_base: Params = b.theta[..9].try_into().expect("nine");
+            for i in (0..9).filter(|&i| identified[i]) {
+                law_base[i] = data_start[i];
+            }
+            starts.push(law::fit_law(
+                &space(Some(e), dt, &law_base, identified, &sig.start, &build),
+                signals,
+                100,
+            ));
             let start = starts
-                .iter()
-                .map(|st| {
-                    let mut theta = b.theta[..9].to_vec();
-                    theta.extend_from_slice(st);
-                    (refine::segments_cost(&build(&theta), &train, settings), st)
-                })
+                .into_iter()
+                .map(|theta| (refine::segments_cost(&build(&theta), &train, settings), theta))
                 .min_by(|a, b| a.0.total_cmp(&b.0))
-                .map(|(_, st)| st.clone())
-                .unwrap_or_else(|| sig.start.clone());
+                .map(|(_, theta)| theta)
+                .expect("at least one start");
+            let start_base: Params = start[..9].try_into().expect("nine");
             let c = refine::fit_output_error(
                 &train,
-                space(Some(e), dt, &start_base, identified, &start, &build),
+                space(Some(e), dt, &start_base, identified, &start[9..], &build),
                 settings,
                 15,
             )?;
@@ -277,6 +297,12 @@ pub fn diagnose(
     settings: &Settings,
 ) -> Result<Diagnosis> {
     let lib = library();
+    // The base parameters the candidate fits move: those identified, and every one of a
+    // branch the cycles exercise, mu0 included. At a base optimum that has absorbed an
+    // effect (a constant at its bound) few are "identified", yet the augmented model
+    // must be free to move them all back.
+    let moved = refine::free_parameters(signals, identified);
+    let identified: &[bool; 9] = &std::array::from_fn(|i| identified[i] || i == 8 || moved.contains(&i));
     let (first, chosen) = round(rig, signals, None, base, identified, fit, settings)?;
     let mut rounds = vec![first];
     let Some((li, theta_train)) = chosen else {

@@ -140,7 +140,10 @@ pub struct Fit {
 
 /// Fit the branches to `obs`. `prior` holds the values used for a branch the data
 /// never exercise (they are then reported as not identified).
-pub fn fit(obs: &[Obs], prior: &Params) -> Result<Fit, String> {
+/// Slip samples with v_rel > 0 and < 0, and whether each branch is exercised: it needs
+/// several times more slip samples than it has parameters, from more than a handful of
+/// slip phases (a few reversals do not make a branch).
+fn exercised(obs: &[Obs]) -> (usize, usize, bool, bool) {
     let n_pos = obs.iter().filter(|o| o.sign > 0.0 && o.u > 0.0).count();
     let n_neg = obs.iter().filter(|o| o.sign < 0.0 && o.u > 0.0).count();
     let phases = |s: f64| {
@@ -149,11 +152,20 @@ pub fn fit(obs: &[Obs], prior: &Params) -> Result<Fit, String> {
         p.dedup();
         p.len()
     };
+    (n_pos, n_neg, n_pos >= 10 * POS.len() && phases(1.0) >= 5, n_neg >= 10 * NEG.len() && phases(-1.0) >= 5)
+}
+
+/// The variable-projection start of [`fit`] on its own: where the fit begins from the
+/// data alone, before Levenberg-Marquardt moves it (and, on data with an effect the law
+/// lacks, before it drives a constant to a bound to absorb that effect).
+pub fn start(obs: &[Obs], prior: &Params) -> Params {
+    let (_, _, pos, neg) = exercised(obs);
+    initial(obs, prior, pos, neg)
+}
+
+pub fn fit(obs: &[Obs], prior: &Params) -> Result<Fit, String> {
+    let (n_pos, n_neg, pos, neg) = exercised(obs);
     let mut warnings = Vec::new();
-    // A branch needs several times more slip samples than it has parameters, from
-    // more than a handful of slip phases (a few reversals do not make a branch).
-    let pos = n_pos >= 10 * POS.len() && phases(1.0) >= 5;
-    let neg = n_neg >= 10 * NEG.len() && phases(-1.0) >= 5;
     if !pos && !neg {
         return Err(format!(
             "too few slip samples to fit a branch ({n_pos} with v_rel > 0, {n_neg} with v_rel < 0): \
@@ -224,7 +236,18 @@ pub fn uncertainty(
 ) -> (Params, [bool; 9]) {
     let mut stderr = [f64::NAN; 9];
     let mut identified = [false; 9];
-    let Some(cov) = j.tr_mul(j).try_inverse() else {
+    // A parameter the fit drove to its bound (a logarithm run off towards minus
+    // infinity) leaves a column of zeros: it is not identified, and the others are
+    // judged without it rather than all declared singular with it.
+    let norms: Vec<f64> = (0..j.ncols()).map(|k| j.column(k).norm()).collect();
+    let top = norms.iter().cloned().fold(0.0, f64::max);
+    let live: Vec<usize> = (0..j.ncols()).filter(|&k| norms[k] > 1e-12 * top).collect();
+    for k in (0..j.ncols()).filter(|k| !live.contains(k)) {
+        warnings.push(format!("{} is not identified: the fit drove it to its bound", NAMES[free[k]]));
+    }
+    let free: Vec<usize> = live.iter().map(|&k| free[k]).collect();
+    let j = j.select_columns(&live);
+    let Some(cov) = j.tr_mul(&j).try_inverse() else {
         warnings.push("the Jacobian is singular: no standard errors (parameters not identifiable)".into());
         return (stderr, identified);
     };

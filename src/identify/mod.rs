@@ -117,6 +117,23 @@ pub fn observations(sig: &Signals, rig: &crate::model::BeltRig, offset: usize) -
     obs
 }
 
+/// Whether the fit told T+ and T- at all: a branch is identified when any of its
+/// parameters is (one driven to its bound does not make the branch unseen).
+pub fn branches_identified(identified: &[bool; 9]) -> [bool; 2] {
+    [identified[..3].iter().any(|&b| b), identified[3..8].iter().any(|&b| b)]
+}
+
+/// Friction observations of all recordings, slip phases counted across them.
+pub fn all_observations(signals: &[Signals], rig: &crate::model::BeltRig) -> Vec<Obs> {
+    let mut offset = 0;
+    let mut obs = Vec::new();
+    for s in signals {
+        obs.extend(observations(s, rig, offset));
+        offset += s.sticks.len() + 1;
+    }
+    obs
+}
+
 /// A branch the data never exercise mirrors the other one (flagged as not identified):
 /// static to static, kinetic to kinetic. Its static value still bounds every stick
 /// phase from the other side, so it is raised, if needed, to 10 % above the largest
@@ -134,12 +151,13 @@ fn mirror_missing(fit: &mut Fit, signals: &[Signals], rig: &crate::model::BeltRi
             })
             .fold(0.0f64, f64::max)
     };
+    let [pos, neg] = branches_identified(&fit.identified);
     let p = &mut fit.params;
-    if !fit.identified[0] && fit.identified[3] {
+    if !pos && neg {
         p[0] = (p[3] + p[4] + p[5]).max(1.1 * held(1.0));
         p[1] = p[3];
         p[2] = 3.0 * p[7];
-    } else if !fit.identified[3] && fit.identified[0] {
+    } else if !neg && pos {
         let drop = (p[0] - p[1]).max(0.0);
         p[3] = p[1];
         p[4] = 0.5 * drop;
@@ -196,12 +214,7 @@ pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identi
         signals.push(sig);
     }
     progress("fitting the branches (equation error)");
-    let mut offset = 0;
-    let mut obs: Vec<Obs> = Vec::new();
-    for s in &signals {
-        obs.extend(observations(s, &rig.rig, offset));
-        offset += s.sticks.len() + 1;
-    }
+    let obs = all_observations(&signals, &rig.rig);
     let mut equation_error = fit::fit(&obs, &[1.0; 9]).map_err(|e| {
         Error::Input(InputError { file: opts.rig.display().to_string(), line: None, field: None, message: e })
     })?;
@@ -215,10 +228,9 @@ pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identi
     // the refinement a poor start: it starts from the mirror of the other instead.
     let count = |s: f64| obs.iter().filter(|o| o.sign == s && o.u > 0.0).count();
     let (np, nn) = (count(1.0), count(-1.0));
-    if start.identified[0] && start.identified[3] && (10 * np <= nn || 10 * nn <= np) {
-        let weak = if 10 * np <= nn { 0 } else { 3 };
+    if branches_identified(&start.identified) == [true; 2] && (10 * np <= nn || 10 * nn <= np) {
         let mut mirrored = start.clone();
-        for i in if weak == 0 { 0..3 } else { 3..8 } {
+        for i in if 10 * np <= nn { 0..3 } else { 3..8 } {
             mirrored.identified[i] = false;
         }
         mirror_missing(&mut mirrored, &signals, &rig.rig);

@@ -152,7 +152,12 @@ fn residuals(model: &BeltModel, seg: &Segment, nuis: &[f64; 3], settings: &Setti
 }
 
 /// Central differences of the residuals against each of `k` coordinates.
-fn central(k: usize, eval: impl Fn(usize, f64) -> Vec<f64>, steps: &[f64], rows: usize) -> DMatrix<f64> {
+pub(crate) fn central(
+    k: usize,
+    eval: impl Fn(usize, f64) -> Vec<f64>,
+    steps: &[f64],
+    rows: usize,
+) -> DMatrix<f64> {
     let mut j = DMatrix::zeros(rows, k);
     for c in 0..k {
         let (up, down) = (eval(c, steps[c]), eval(c, -steps[c]));
@@ -268,14 +273,14 @@ pub struct Space<'a> {
 }
 
 impl Space<'_> {
-    fn params(&self, z: &DVector<f64>) -> Vec<f64> {
+    pub(crate) fn params(&self, z: &DVector<f64>) -> Vec<f64> {
         let mut p = self.theta.clone();
         for (k, &i) in self.free.iter().enumerate() {
             p[i] = self.transform[i].value(z[k]);
         }
         p
     }
-    fn z0(&self) -> DVector<f64> {
+    pub(crate) fn z0(&self) -> DVector<f64> {
         DVector::from_iterator(self.free.len(), self.free.iter().map(|&i| self.transform[i].z(self.theta[i])))
     }
 }

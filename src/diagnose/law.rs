@@ -1,0 +1,71 @@
+//! The equation-error fit of a model family: its friction law, evaluated on the
+//! measured states as [`residuals`] does (so with any effect in it, fade and dwell
+//! from the measured history, frictional memory integrated along the measured slip),
+//! fitted to the reconstructed friction in slip and at breakaway. No simulation
+//! enters, so it is cheap.
+//!
+//! Why the diagnosis needs it: fitted without the effect, the base branches absorb it
+//! (a velocity constant or an amplitude driven to its bound), and from there the joint
+//! output-error fit of base and effect does not find its way back. Fitted with the
+//! effect, the law gives both the base and the effect a start from the data.
+
+use super::residuals::residuals;
+use crate::identify::lm::LevenbergMarquardt;
+use crate::identify::reconstruct::Signals;
+use crate::identify::refine::{central, Space};
+use argmin::core::{Error as ArgminError, Executor, Jacobian, Operator, State};
+use nalgebra::{DMatrix, DVector};
+
+/// The friction residuals of the model at transformed free parameters `z`.
+struct LawProblem<'a> {
+    space: &'a Space<'a>,
+    signals: &'a [Signals],
+}
+
+impl LawProblem<'_> {
+    fn eval(&self, z: &DVector<f64>) -> Vec<f64> {
+        let r = residuals(&(self.space.build)(&self.space.params(z)), self.signals);
+        r.slip.iter().map(|s| s.resid).chain(r.breakaways.iter().map(|b| b.resid)).collect()
+    }
+}
+
+impl Operator for LawProblem<'_> {
+    type Param = DVector<f64>;
+    type Output = DVector<f64>;
+    fn apply(&self, z: &DVector<f64>) -> Result<DVector<f64>, ArgminError> {
+        Ok(DVector::from_vec(self.eval(z)))
+    }
+}
+
+impl Jacobian for LawProblem<'_> {
+    type Param = DVector<f64>;
+    type Jacobian = DMatrix<f64>;
+    fn jacobian(&self, z: &DVector<f64>) -> Result<DMatrix<f64>, ArgminError> {
+        let rows = self.eval(z).len();
+        let k = z.len();
+        Ok(central(
+            k,
+            |c, h| {
+                let mut zz = z.clone();
+                zz[c] += h;
+                self.eval(&zz)
+            },
+            &vec![1e-6; k],
+            rows,
+        ))
+    }
+}
+
+/// The free parameters of `space` fitted by equation error; the full parameter vector
+/// comes back (the start itself if the fit fails).
+pub fn fit_law(space: &Space, signals: &[Signals], max_iters: u64) -> Vec<f64> {
+    let z0 = space.z0();
+    let problem = LawProblem { space, signals };
+    match Executor::new(problem, LevenbergMarquardt::new())
+        .configure(|s| s.param(z0.clone()).max_iters(max_iters))
+        .run()
+    {
+        Ok(res) => space.params(res.state.get_best_param().unwrap_or(&z0)),
+        Err(_) => space.theta.clone(),
+    }
+}
