@@ -12,7 +12,7 @@
 //! residual carries that much independent information).
 
 use super::effects::Param;
-use super::stats::regression_z;
+use super::stats::{effective, lag_one, regression_z};
 use super::{Candidate, BIC_MARGIN, Z_SCREEN};
 use crate::error::Result;
 use crate::identify::driven::{self as idd, Family, ForceFit, Part, Processed};
@@ -148,24 +148,6 @@ pub struct DrivenDiagnosis {
     pub rounds: Vec<DrivenRound>,
     pub selected: Option<String>,
     pub augmented: Option<ForceFit>,
-}
-
-fn lag_one(e: &[f64]) -> f64 {
-    let n = e.len();
-    let mean = e.iter().sum::<f64>() / n as f64;
-    let var: f64 = e.iter().map(|v| (v - mean).powi(2)).sum();
-    let cov: f64 = (1..n).map(|i| (e[i] - mean) * (e[i - 1] - mean)).sum();
-    if var > 0.0 {
-        (cov / var).clamp(-0.99, 0.99)
-    } else {
-        0.0
-    }
-}
-
-/// Samples' worth of independent evidence in a residual of `n` with lag-one
-/// autocorrelation `rho` (at most `n`).
-fn effective(n: usize, rho: f64) -> f64 {
-    (n as f64 * (1.0 - rho) / (1.0 + rho)).min(n as f64)
 }
 
 /// The decimated velocities over `part` of every recording, for the regressors.

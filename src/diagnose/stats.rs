@@ -145,6 +145,25 @@ pub fn regression_z(y: &[f64], x: &[Vec<f64>], target: usize) -> Option<(f64, f6
     (se > 0.0 && se.is_finite()).then(|| (beta[k], se, beta[k] / se))
 }
 
+/// Lag-one autocorrelation of `e` (clamped to +-0.99).
+pub fn lag_one(e: &[f64]) -> f64 {
+    let n = e.len();
+    let mean = e.iter().sum::<f64>() / n as f64;
+    let var: f64 = e.iter().map(|v| (v - mean).powi(2)).sum();
+    let cov: f64 = (1..n).map(|i| (e[i] - mean) * (e[i - 1] - mean)).sum();
+    if var > 0.0 {
+        (cov / var).clamp(-0.99, 0.99)
+    } else {
+        0.0
+    }
+}
+
+/// Samples' worth of independent evidence in a residual of `n` with lag-one
+/// autocorrelation `rho` (at most `n`).
+pub fn effective(n: usize, rho: f64) -> f64 {
+    (n as f64 * (1.0 - rho) / (1.0 + rho)).min(n as f64)
+}
+
 /// Ljung-Box statistic of `x` over `lags` lags and its p-value (chi-square with `lags`
 /// degrees of freedom): small p means the sequence is not white.
 pub fn ljung_box(x: &[f64], lags: usize) -> (f64, f64) {

@@ -271,8 +271,12 @@ impl Processed {
 pub struct ForceFit {
     pub names: Vec<String>,
     pub theta: Vec<f64>,
-    /// Standard errors (NaN for entries held fixed).
+    /// Standard errors (NaN for entries held fixed), counting every decimated sample as
+    /// independent (the benchmark's and SciPy's convention).
     pub stderr: Vec<f64>,
+    /// The same with the effective sample count of the autocorrelated residual,
+    /// `n (1 - rho) / (1 + rho)`: the honest ones, written to the model file.
+    pub stderr_effective: Vec<f64>,
     pub model: DrivenModel,
     /// Residual sum of squares and number of (decimated) samples.
     pub rss: f64,
@@ -443,6 +447,9 @@ pub fn fit_force(family: Family, data: &[Processed], part: Part, start: &[f64]) 
     }
     let j = res.jacobian_at(&theta, false).map_err(|e| fail(e.to_string()))?;
     let sigma2 = rss / (n - free.len()).max(1) as f64;
+    let rv: Vec<f64> = r.iter().copied().collect();
+    let inflate =
+        (n as f64 / crate::diagnose::stats::effective(n, crate::diagnose::stats::lag_one(&rv))).sqrt();
     let mut stderr = vec![f64::NAN; theta.len()];
     if let Some(cov) = j.tr_mul(&j).try_inverse() {
         for (k, &i) in free.iter().enumerate() {
@@ -452,6 +459,7 @@ pub fn fit_force(family: Family, data: &[Processed], part: Part, start: &[f64]) 
     Ok(ForceFit {
         names: family.names(),
         theta: theta.clone(),
+        stderr_effective: stderr.iter().map(|e| e * inflate).collect(),
         stderr,
         model: family.build(&theta),
         rss,
@@ -551,7 +559,7 @@ pub fn model_file(fit: &ForceFit, s: &Processed) -> crate::model::ModelFile {
     let stderr = fit
         .names
         .iter()
-        .zip(&fit.stderr)
+        .zip(&fit.stderr_effective)
         .filter(|(_, e)| e.is_finite())
         .map(|(n, e)| (n.clone(), *e))
         .collect();

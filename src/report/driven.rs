@@ -15,21 +15,17 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 fn fit_json(f: &ForceFit, loops: &[LoopScore]) -> serde_json::Value {
-    let params: serde_json::Map<String, serde_json::Value> =
-        f.names.iter().zip(&f.theta).map(|(n, v)| (n.clone(), json!(v))).collect();
-    let stderr: serde_json::Map<String, serde_json::Value> = f
-        .names
-        .iter()
-        .zip(&f.stderr)
-        .filter(|(_, e)| e.is_finite())
-        .map(|(n, e)| (n.clone(), json!(e)))
-        .collect();
+    let by_name = |v: &[f64]| -> serde_json::Map<String, serde_json::Value> {
+        f.names.iter().zip(v).filter(|(_, e)| e.is_finite()).map(|(n, e)| (n.clone(), json!(e))).collect()
+    };
+    let (params, stderr, stderr_iid) = (by_name(&f.theta), by_name(&f.stderr_effective), by_name(&f.stderr));
     let mean = |g: &dyn Fn(&LoopScore) -> f64| {
         (!loops.is_empty()).then(|| loops.iter().map(g).sum::<f64>() / loops.len() as f64)
     };
     json!({
         "params": params,
         "stderr": stderr,
+        "stderr_independent_samples": stderr_iid,
         "relative_force_error_percent": f.relative_error_percent(),
         "friction_rmse": f.rms(),
         "aic": f.aic(),
@@ -228,7 +224,7 @@ fn markdown(id: &DrivenIdentified) -> String {
         );
     }
     let _ = writeln!(md, "\nExported model: `model.toml`; every number below is in `summary.json`.\n");
-    let _ = writeln!(md, "## Parameters\n\n| parameter | base | standard error | augmented | standard error |\n|---|---|---|---|---|");
+    let _ = writeln!(md, "## Parameters\n\nStandard errors with the effective sample count of the autocorrelated force residual (`summary.json` also holds the ones that count every sample, the benchmark's convention).\n\n| parameter | base | standard error | augmented | standard error |\n|---|---|---|---|---|");
     let aug = id.augmented();
     let names: Vec<&String> = aug.map_or(&id.base.names, |a| &a.names).iter().collect();
     for name in names {
@@ -236,7 +232,7 @@ fn markdown(id: &DrivenIdentified) -> String {
             f.names
                 .iter()
                 .position(|n| n == name)
-                .map(|k| (f.theta[k], f.stderr[k]))
+                .map(|k| (f.theta[k], f.stderr_effective[k]))
                 .filter(|(_, e)| e.is_finite())
         };
         let cell = |v: Option<(f64, f64)>| {
