@@ -8,7 +8,6 @@ use super::{draw_panels, Panel, Series, FITTED, LIFTED, MEASURED, SIMULATED};
 use crate::diagnose::Z_SCREEN;
 use crate::error::Result;
 use crate::identify::driven::{self as idd, DrivenIdentified, ForceFit, LoopScore, Part, Processed};
-use crate::io;
 use crate::model::{to_toml, DrivenModel};
 use serde_json::json;
 use std::fmt::Write as _;
@@ -72,13 +71,8 @@ pub fn summary(id: &DrivenIdentified) -> serde_json::Value {
 
 /// Write the report folder.
 pub fn write(out: &Path, id: &DrivenIdentified) -> Result<Written> {
-    let mut files = Vec::new();
-    let mut put = |name: &str, bytes: &[u8]| -> Result<()> {
-        let p = out.join(name);
-        io::write_atomic(&p, bytes)?;
-        files.push(p);
-        Ok(())
-    };
+    let mut folder = super::Folder::new(out);
+    let mut put = |name: &str, bytes: &[u8]| folder.put(name, bytes);
     let header = format!(
         "# Identified by frictionid from {} (inverse-dynamic least squares).\n",
         id.signals.iter().map(|s| s.file.as_str()).collect::<Vec<_>>().join(", ")
@@ -102,6 +96,7 @@ pub fn write(out: &Path, id: &DrivenIdentified) -> Result<Written> {
         }
     }
     put("report.md", markdown(id).as_bytes())?;
+    let mut files = folder.files;
     files.extend(figures);
     Ok(Written { files, summary })
 }

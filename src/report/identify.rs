@@ -5,7 +5,6 @@ use super::{draw_panels, Panel, Series, FITTED, LIFTED, MEASURED, SIMULATED};
 use crate::error::Result;
 use crate::identify::fit::{predict, Fit, Obs, NAMES};
 use crate::identify::{named, observations, Identified};
-use crate::io;
 use crate::model::to_toml;
 use serde_json::json;
 use std::fmt::Write as _;
@@ -147,13 +146,8 @@ pub fn summary(id: &Identified) -> serde_json::Value {
 
 /// Write the report folder.
 pub fn write(out: &Path, id: &Identified) -> Result<Written> {
-    let mut files = Vec::new();
-    let mut put = |name: &str, bytes: &[u8]| -> Result<()> {
-        let p = out.join(name);
-        io::write_atomic(&p, bytes)?;
-        files.push(p);
-        Ok(())
-    };
+    let mut folder = super::Folder::new(out);
+    let mut put = |name: &str, bytes: &[u8]| folder.put(name, bytes);
     let header = format!(
         "# Identified by frictionid from {} ({} stage).\n",
         id.signals.iter().map(|s| s.file.as_str()).collect::<Vec<_>>().join(", "),
@@ -178,6 +172,7 @@ pub fn write(out: &Path, id: &Identified) -> Result<Written> {
         figures.push(phase_figure(out, s, v)?);
     }
     put("report.md", markdown(id, &summary).as_bytes())?;
+    let mut files = folder.files;
     files.extend(figures);
     Ok(Written { files, summary })
 }

@@ -25,6 +25,24 @@ fn register_font() {
 pub mod driven;
 pub mod identify;
 
+/// A report folder: each file written atomically, the paths kept.
+pub struct Folder<'a> {
+    out: &'a Path,
+    pub files: Vec<std::path::PathBuf>,
+}
+
+impl<'a> Folder<'a> {
+    pub fn new(out: &'a Path) -> Self {
+        Folder { out, files: Vec::new() }
+    }
+    pub fn put(&mut self, name: &str, bytes: &[u8]) -> Result<()> {
+        let p = self.out.join(name);
+        crate::io::write_atomic(&p, bytes)?;
+        self.files.push(p);
+        Ok(())
+    }
+}
+
 /// One line (or cloud of points) of a panel.
 pub struct Series<'a> {
     pub x: &'a [f64],
