@@ -277,23 +277,27 @@ pub enum MethodArg {
     OutputError,
 }
 
+/// `out` must name a folder (or nothing yet), and neither it nor any of the report's
+/// `files` in it may be one of the inputs.
+fn check_report_folder(out: &Path, recordings: &[PathBuf], others: &[&Path], files: &[&str]) -> Result<()> {
+    let mut inputs: Vec<&Path> = recordings.iter().map(|p| p.as_path()).collect();
+    inputs.extend_from_slice(others);
+    io::check_not_input(out, &inputs)?;
+    if out.exists() && !out.is_dir() {
+        return Err(Error::Usage(format!("--out {} is a file; it must name a report folder", out.display())));
+    }
+    for name in files {
+        io::check_not_input(&out.join(name), &inputs)?;
+    }
+    Ok(())
+}
+
 /// Run `identify` and write its report.
 pub fn identify(
     opts: &IdentifyOptions,
     progress: &mut dyn FnMut(&str),
 ) -> Result<crate::report::identify::Written> {
-    let mut inputs: Vec<&Path> = opts.recordings.iter().map(|p| p.as_path()).collect();
-    inputs.push(&opts.rig);
-    io::check_not_input(&opts.out, &inputs)?;
-    if opts.out.exists() && !opts.out.is_dir() {
-        return Err(Error::Usage(format!(
-            "--out {} is a file; it must name a report folder",
-            opts.out.display()
-        )));
-    }
-    for name in crate::report::identify::FILES {
-        io::check_not_input(&opts.out.join(name), &inputs)?;
-    }
+    check_report_folder(&opts.out, &opts.recordings, &[&opts.rig], &crate::report::identify::FILES)?;
     if let io::rig::AnyRig::DrivenMass(rig) = io::rig::read_any_rig(&opts.rig)? {
         let id =
             crate::identify::driven::identify_driven(&opts.recordings, &rig, !opts.no_diagnose, progress)?;
@@ -315,4 +319,44 @@ pub fn identify(
     )?;
     progress("writing the report");
     crate::report::identify::write(&opts.out, &id)
+}
+
+/// Options of `frictionid validate` (also its command-line arguments).
+#[derive(Clone, Debug, clap::Args)]
+pub struct ValidateOptions {
+    /// The model file to score (as `identify` exports it).
+    pub model: PathBuf,
+    /// Recordings of the model's rig that it was not fitted to.
+    #[arg(required = true)]
+    pub recordings: Vec<PathBuf>,
+    /// The rig file of the recordings.
+    #[arg(long)]
+    pub rig: PathBuf,
+    /// Report folder: summary.json, report.md and the figures.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Run `validate` and write its report.
+pub fn validate(
+    opts: &ValidateOptions,
+    progress: &mut dyn FnMut(&str),
+) -> Result<crate::report::identify::Written> {
+    let mut inputs: Vec<&Path> = opts.recordings.iter().map(|p| p.as_path()).collect();
+    inputs.push(&opts.rig);
+    inputs.push(&opts.model);
+    io::check_not_input(&opts.out, &inputs)?;
+    if opts.out.exists() && !opts.out.is_dir() {
+        return Err(Error::Usage(format!(
+            "--out {} is a file; it must name a report folder",
+            opts.out.display()
+        )));
+    }
+    for name in ["summary.json", "report.md"] {
+        io::check_not_input(&opts.out.join(name), &inputs)?;
+    }
+    let mf = model::read_model(&opts.model)?;
+    let scored = crate::identify::score::score(&mf, &opts.model, &opts.recordings, &opts.rig, progress)?;
+    progress("writing the report");
+    report::validate::write(&opts.out, &scored, &opts.model)
 }

@@ -1,7 +1,7 @@
 //! The `frictionid` command line: parse arguments, call the library, print, exit.
 
 use clap::{Parser, Subcommand};
-use frictionid::commands::{self, IdentifyOptions, SimulateOptions};
+use frictionid::commands::{self, IdentifyOptions, SimulateOptions, ValidateOptions};
 use std::io::IsTerminal;
 use std::process::ExitCode;
 
@@ -23,6 +23,9 @@ enum Command {
     /// Identify a friction model from recordings of one rig, validate it by simulation,
     /// and write a report.
     Identify(IdentifyOptions),
+    /// Score a model file on recordings it was not fitted to: the same errors and
+    /// residual tests as identify, nothing fitted.
+    Validate(ValidateOptions),
 }
 
 fn main() -> ExitCode {
@@ -49,46 +52,46 @@ fn main() -> ExitCode {
                 }
             })
         }
-        Command::Identify(opts) => {
-            let bar = spinner();
-            let r = commands::identify(&opts, &mut |stage| {
-                if let Some(b) = &bar {
-                    b.set_message(stage.to_string());
-                } else {
-                    eprintln!("{stage}");
-                }
-            });
-            if let Some(b) = bar {
-                b.finish_and_clear();
+        Command::Validate(opts) => with_spinner(|p| commands::validate(&opts, p)).map(|w| {
+            let s = &w.summary;
+            println!(
+                "NRMSE x {:.4}, v {:.4}; friction RMSE {:.4} N",
+                s["base"]["nrmse_x"].as_f64().unwrap_or(f64::NAN),
+                s["base"]["nrmse_v"].as_f64().unwrap_or(f64::NAN),
+                s["base"]["friction_rmse"].as_f64().unwrap_or(f64::NAN)
+            );
+            println!("effect the recordings point to: {}", s["flagged_effect"].as_str().unwrap_or("none"));
+            for f in &w.files {
+                println!("wrote {}", f.display());
             }
-            r.map(|w| {
-                let s = &w.summary;
-                println!("stage: {}", s["stage"].as_str().unwrap_or(""));
-                if let Some(p) = s["base"]["params"].as_object() {
-                    for (k, v) in p {
-                        let se = s["base"]["stderr"][k]
-                            .as_f64()
-                            .map_or("not identified".to_string(), |e| format!("± {e:.3e}"));
-                        println!("  {k:>7} = {:.6} {se}", v.as_f64().unwrap_or(f64::NAN));
-                    }
+        }),
+        Command::Identify(opts) => with_spinner(|p| commands::identify(&opts, p)).map(|w| {
+            let s = &w.summary;
+            println!("stage: {}", s["stage"].as_str().unwrap_or(""));
+            if let Some(p) = s["base"]["params"].as_object() {
+                for (k, v) in p {
+                    let se = s["base"]["stderr"][k]
+                        .as_f64()
+                        .map_or("not identified".to_string(), |e| format!("± {e:.3e}"));
+                    println!("  {k:>7} = {:.6} {se}", v.as_f64().unwrap_or(f64::NAN));
                 }
-                println!(
-                    "short-horizon NRMSE x {:.4}, v {:.4}; friction RMSE {:.4} N",
-                    s["base"]["nrmse_x"].as_f64().unwrap_or(f64::NAN),
-                    s["base"]["nrmse_v"].as_f64().unwrap_or(f64::NAN),
-                    s["base"]["friction_rmse"].as_f64().unwrap_or(f64::NAN)
-                );
-                if !s["diagnosis"].is_null() {
-                    println!("effect the model lacked: {}", s["selected_effect"].as_str().unwrap_or("none"));
-                }
-                for warn in s["warnings"].as_array().into_iter().flatten() {
-                    println!("warning: {}", warn.as_str().unwrap_or(""));
-                }
-                for f in &w.files {
-                    println!("wrote {}", f.display());
-                }
-            })
-        }
+            }
+            println!(
+                "short-horizon NRMSE x {:.4}, v {:.4}; friction RMSE {:.4} N",
+                s["base"]["nrmse_x"].as_f64().unwrap_or(f64::NAN),
+                s["base"]["nrmse_v"].as_f64().unwrap_or(f64::NAN),
+                s["base"]["friction_rmse"].as_f64().unwrap_or(f64::NAN)
+            );
+            if !s["diagnosis"].is_null() {
+                println!("effect the model lacked: {}", s["selected_effect"].as_str().unwrap_or("none"));
+            }
+            for warn in s["warnings"].as_array().into_iter().flatten() {
+                println!("warning: {}", warn.as_str().unwrap_or(""));
+            }
+            for f in &w.files {
+                println!("wrote {}", f.display());
+            }
+        }),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -100,6 +103,22 @@ fn main() -> ExitCode {
             })
         }
     }
+}
+
+/// Run `f` with a spinner naming its stage on a terminal, else the stages on stderr.
+fn with_spinner<T>(f: impl FnOnce(&mut dyn FnMut(&str)) -> T) -> T {
+    let bar = spinner();
+    let r = f(&mut |stage: &str| {
+        if let Some(b) = &bar {
+            b.set_message(stage.to_string());
+        } else {
+            eprintln!("{stage}");
+        }
+    });
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    r
 }
 
 /// A spinner naming the stage, on a terminal only.

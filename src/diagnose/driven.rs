@@ -163,10 +163,10 @@ fn velocities(data: &[Processed], part: Part) -> Result<Vec<f64>> {
 
 /// Each effect's candidate entry and fit start, the residual's lag-one autocorrelation
 /// and its sample count.
-type Screened = (Vec<DrivenCandidate>, Vec<Vec<f64>>, f64, usize);
+pub type Screened = (Vec<DrivenCandidate>, Vec<Vec<f64>>, f64, usize);
 
 /// Screen `model`'s residual for every effect not already in it.
-fn screen(
+pub fn screen(
     model: &DrivenModel,
     data: &[Processed],
     lib: &[Box<dyn DrivenEffect>],
@@ -190,18 +190,7 @@ fn screen(
         }
         starts.push(eff.start(model, best.1, best.2, &qd));
         out.push(DrivenCandidate {
-            scores: Candidate {
-                name: eff.name().into(),
-                z: best.0,
-                detail: eff.describe(best.1, &qd),
-                fitted: false,
-                values: Vec::new(),
-                delta_bic: None,
-                heldout_gain: None,
-                heldout_margin: None,
-                selected: false,
-                score: 0.0,
-            },
+            scores: Candidate::screened(eff.name(), best.0, eff.describe(best.1, &qd)),
             delta_aic: None,
         });
     }

@@ -58,6 +58,24 @@ pub struct Candidate {
     pub score: f64,
 }
 
+impl Candidate {
+    /// A candidate screened but not fitted.
+    pub fn screened(name: &str, z: f64, detail: String) -> Candidate {
+        Candidate {
+            name: name.into(),
+            z,
+            detail,
+            fitted: false,
+            values: Vec::new(),
+            delta_bic: None,
+            heldout_gain: None,
+            heldout_margin: None,
+            selected: false,
+            score: 0.0,
+        }
+    }
+}
+
 /// One round of the diagnosis.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Round {
@@ -125,7 +143,7 @@ fn space<'a>(
 }
 
 /// Screen a model's residuals for every effect not already in it.
-fn screen(
+pub fn screen(
     model: &BeltModel,
     signals: &[Signals],
     skip: Option<&str>,
@@ -162,21 +180,8 @@ fn round(
         e.apply(&mut model, v);
     }
     let (sigs, res) = screen(&model, signals, base_effect.map(|(e, _)| e.name()));
-    let mut candidates: Vec<Candidate> = sigs
-        .iter()
-        .map(|(i, s)| Candidate {
-            name: lib[*i].name().into(),
-            z: s.z,
-            detail: s.detail.clone(),
-            fitted: false,
-            values: Vec::new(),
-            delta_bic: None,
-            heldout_gain: None,
-            heldout_margin: None,
-            selected: false,
-            score: 0.0,
-        })
-        .collect();
+    let mut candidates: Vec<Candidate> =
+        sigs.iter().map(|(i, s)| Candidate::screened(lib[*i].name(), s.z, s.detail.clone())).collect();
     // Candidates: signatures above the screen, or, when the base model does not reach
     // the noise floor (its cost per sample above 1 by more than five standard
     // deviations of that cost, sqrt(2 / N)), the strongest signatures whatever their z.

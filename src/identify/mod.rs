@@ -10,6 +10,7 @@ pub mod fit;
 pub mod lm;
 pub mod reconstruct;
 pub mod refine;
+pub mod score;
 pub mod validate;
 
 use crate::error::{Error, InputError, Result};
@@ -179,16 +180,17 @@ pub fn sim_settings() -> Settings {
     Settings::new().with_rtol(1e-9).expect("a valid tolerance")
 }
 
-/// Run identify on recordings of one rig.
-pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identified> {
-    let rig = rig::read_rig(&opts.rig)?;
-    let inputs: Vec<&std::path::Path> = opts.recordings.iter().map(|p| p.as_path()).collect();
-    let mut warnings = rig.unused_entries(&inputs);
+/// Load and reconstruct belt-rig recordings; each must hold stick-slip cycles.
+pub fn load_signals(
+    paths: &[std::path::PathBuf],
+    rig: &rig::RigFile,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Vec<Signals>> {
     let mut signals = Vec::new();
-    for path in &opts.recordings {
+    for path in paths {
         progress(&format!("loading {}", path.display()));
-        let rec = rig::load_recording(path, &rig)?;
-        let sig = reconstruct::reconstruct(&rec, &rig)?;
+        let rec = rig::load_recording(path, rig)?;
+        let sig = reconstruct::reconstruct(&rec, rig)?;
         if sig.sticks.is_empty() {
             return Err(Error::Input(InputError {
                 file: rec.file.clone(),
@@ -214,6 +216,15 @@ pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identi
         }
         signals.push(sig);
     }
+    Ok(signals)
+}
+
+/// Run identify on recordings of one rig.
+pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identified> {
+    let rig = rig::read_rig(&opts.rig)?;
+    let inputs: Vec<&std::path::Path> = opts.recordings.iter().map(|p| p.as_path()).collect();
+    let mut warnings = rig.unused_entries(&inputs);
+    let signals = load_signals(&opts.recordings, &rig, progress)?;
     progress("fitting the branches (equation error)");
     let obs = all_observations(&signals, &rig.rig);
     let mut equation_error = fit::fit(&obs, &[1.0; 9]).map_err(|e| {

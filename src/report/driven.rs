@@ -17,18 +17,24 @@ fn fit_json(f: &ForceFit, loops: &[LoopScore]) -> serde_json::Value {
     let by_name = |v: &[f64]| -> serde_json::Map<String, serde_json::Value> {
         f.names.iter().zip(v).filter(|(_, e)| e.is_finite()).map(|(n, e)| (n.clone(), json!(e))).collect()
     };
-    let (params, stderr, stderr_iid) = (by_name(&f.theta), by_name(&f.stderr_effective), by_name(&f.stderr));
+    let mut j = measures(f.relative_error_percent(), f.rms(), f.n, loops);
+    j["params"] = json!(by_name(&f.theta));
+    j["stderr"] = json!(by_name(&f.stderr_effective));
+    j["stderr_independent_samples"] = json!(by_name(&f.stderr));
+    j["aic"] = json!(f.aic());
+    j
+}
+
+/// The error measures of a driven-mass model: the force (relative error, RMS over the
+/// decimated samples in motion) and the closed loop.
+pub(crate) fn measures(relative: f64, rms: f64, samples: usize, loops: &[LoopScore]) -> serde_json::Value {
     let mean = |g: &dyn Fn(&LoopScore) -> f64| {
         (!loops.is_empty()).then(|| loops.iter().map(g).sum::<f64>() / loops.len() as f64)
     };
     json!({
-        "params": params,
-        "stderr": stderr,
-        "stderr_independent_samples": stderr_iid,
-        "relative_force_error_percent": f.relative_error_percent(),
-        "friction_rmse": f.rms(),
-        "aic": f.aic(),
-        "samples": f.n,
+        "relative_force_error_percent": relative,
+        "friction_rmse": rms,
+        "samples": samples,
         "nrmse_x": mean(&|l| l.nrmse_q),
         "nrmse_v": mean(&|l| l.nrmse_qd),
         "closed_loop_fit_percent": mean(&|l| l.fit_percent),
@@ -48,6 +54,7 @@ pub fn summary(id: &DrivenIdentified) -> serde_json::Value {
     let d = id.diagnosis.as_ref();
     json!({
         "kind": "driven_mass",
+        "stage": "least-squares",
         "base": fit_json(&id.base, &id.base_loops),
         "augmented": id.augmented().map(|a| fit_json(a, &id.augmented_loops)),
         "effects": d.map(|d| &d.rounds[0].candidates),
@@ -90,7 +97,7 @@ pub fn write(out: &Path, id: &DrivenIdentified) -> Result<Written> {
     put("summary.json", serde_json::to_string_pretty(&summary).expect("json").as_bytes())?;
     let mut figures = Vec::new();
     for (k, s) in id.signals.iter().enumerate() {
-        figures.push(force_figure(out, s, id)?);
+        figures.push(force_figure(out, s, &id.base.model, id.augmented().map(|a| &a.model))?);
         if let Some(l) = id.base_loops.get(k) {
             figures.push(loop_figure(out, s, l, id.augmented_loops.get(k))?);
         }
@@ -110,25 +117,30 @@ fn decimated(s: &Processed, v: &[f64]) -> Vec<f64> {
 /// Measured force against the models', the residual, and the friction curve: the force
 /// left after inertia and offset against q' with each model's friction law (the
 /// signature of what the base model lacks, before and after).
-fn force_figure(out: &Path, s: &Processed, id: &DrivenIdentified) -> Result<PathBuf> {
+pub(crate) fn force_figure(
+    out: &Path,
+    s: &Processed,
+    base_model: &DrivenModel,
+    aug_model: Option<&DrivenModel>,
+) -> Result<PathBuf> {
     let t: Vec<f64> = (0..s.q.len()).map(|i| s.time(i)).collect();
     let (t, qd, qdd, u) = (decimated(s, &t), decimated(s, &s.qd), decimated(s, &s.qdd), decimated(s, &s.u));
     let one = std::slice::from_ref(s);
     let model_force = |m: &DrivenModel| idd::forces(m, one, Part::All).map(|(_, p)| p).unwrap_or_default();
-    let base = model_force(&id.base.model);
-    let aug = id.augmented().map(|a| model_force(&a.model));
+    let base = model_force(base_model);
+    let aug = aug_model.map(model_force);
     let resid = |p: &[f64]| u.iter().zip(p).map(|(u, p)| u - p).collect::<Vec<f64>>();
     let r_base = resid(&base);
     let r_aug = aug.as_deref().map(resid);
     let friction = |m: &DrivenModel| -> Vec<f64> {
         qdd.iter().zip(&u).map(|(a, u)| u - m.rig.big_m * a - m.friction.offset).collect()
     };
-    let f_meas = friction(&id.exported().model);
+    let f_meas = friction(aug_model.unwrap_or(base_model));
     let top = qd.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     let grid: Vec<f64> = (0..=400).map(|k| -top + 2.0 * top * k as f64 / 400.0).collect();
     let law = |m: &DrivenModel| grid.iter().map(|v| m.friction_force(*v)).collect::<Vec<f64>>();
-    let base_law = law(&id.base.model);
-    let aug_law = id.augmented().map(|a| law(&a.model));
+    let base_law = law(base_model);
+    let aug_law = aug_model.map(law);
     let mut force =
         vec![Series::line(&t, &u, MEASURED, "measured u"), Series::line(&t, &base, FITTED, "base model")];
     let mut res = vec![Series::line(&t, &r_base, FITTED, "base")];
@@ -171,7 +183,12 @@ fn force_figure(out: &Path, s: &Processed, id: &DrivenIdentified) -> Result<Path
 
 /// The closed loop (the recording's controller around each model) against the
 /// measured position.
-fn loop_figure(out: &Path, s: &Processed, base: &LoopScore, aug: Option<&LoopScore>) -> Result<PathBuf> {
+pub(crate) fn loop_figure(
+    out: &Path,
+    s: &Processed,
+    base: &LoopScore,
+    aug: Option<&LoopScore>,
+) -> Result<PathBuf> {
     let t: Vec<f64> = (0..s.q.len()).map(|i| s.time(i)).collect();
     let err = |l: &LoopScore| s.q_raw.iter().zip(&l.q_sim).map(|(m, q)| q - m).collect::<Vec<f64>>();
     let (e_base, e_aug) = (err(base), aug.map(err));

@@ -30,14 +30,14 @@ pub fn friction_rmse(id: &Identified, p: &crate::identify::fit::Params) -> f64 {
 
 /// The error measures of one model: short-horizon and long NRMSE and fit, friction and
 /// breakaway RMSE (its friction law on the measured states), cycle statistics.
-fn measures(
-    id: &Identified,
+pub(crate) fn measures(
+    signals: &[crate::identify::reconstruct::Signals],
     model: &crate::model::BeltModel,
     vals: &[crate::identify::validate::Validation],
 ) -> serde_json::Value {
     let n = vals.len().max(1) as f64;
     let mean = |f: fn(&crate::identify::validate::Validation) -> f64| vals.iter().map(f).sum::<f64>() / n;
-    let r = crate::diagnose::residuals::residuals(model, &id.signals);
+    let r = crate::diagnose::residuals::residuals(model, signals);
     json!({
         "nrmse_x": mean(|v| v.nrmse_x),
         "nrmse_v": mean(|v| v.nrmse_v),
@@ -58,7 +58,7 @@ fn model_json(id: &Identified, fit: &Fit) -> serde_json::Value {
         .map(|(k, s)| (k.to_string(), if s.is_finite() { json!(s) } else { json!(null) }))
         .collect();
     let model = crate::identify::belt_model(&id.rig.rig, &fit.params);
-    let mut j = measures(id, &model, &id.validations);
+    let mut j = measures(&id.signals, &model, &id.validations);
     j["params"] = json!(named(&fit.params));
     j["stderr"] = json!(stderr);
     j["identified"] = json!(NAMES
@@ -85,7 +85,7 @@ fn augmented_json(id: &Identified, a: &crate::diagnose::Augmented) -> serde_json
         let s = a.fit.stderr[9 + k];
         stderr.insert(key, if s.is_finite() { json!(s) } else { json!(null) });
     }
-    let mut j = measures(id, &a.model, &id.augmented_validations);
+    let mut j = measures(&id.signals, &a.model, &id.augmented_validations);
     j["params"] = json!(params);
     j["stderr"] = json!(stderr);
     j["effect"] = json!(a.effect);
@@ -406,7 +406,7 @@ fn residual_figure(out: &Path, id: &Identified) -> Result<PathBuf> {
 
 /// Measured against simulated time histories (the paper's Fig. 10): the long overlay
 /// and the short-horizon restarts.
-fn time_figure(
+pub(crate) fn time_figure(
     out: &Path,
     s: &crate::identify::reconstruct::Signals,
     v: &crate::identify::validate::Validation,
@@ -477,7 +477,7 @@ fn scaled(phi: &[f64], s: &crate::identify::reconstruct::Signals) -> Vec<f64> {
 }
 
 /// Phase planes (the paper's Fig. 9), measured against the long simulation.
-fn phase_figure(
+pub(crate) fn phase_figure(
     out: &Path,
     s: &crate::identify::reconstruct::Signals,
     v: &crate::identify::validate::Validation,

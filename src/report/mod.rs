@@ -24,6 +24,7 @@ fn register_font() {
 
 pub mod driven;
 pub mod identify;
+pub mod validate;
 
 /// A report folder: each file written atomically, the paths kept.
 pub struct Folder<'a> {
