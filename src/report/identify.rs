@@ -325,14 +325,22 @@ fn markdown(id: &Identified, summary: &serde_json::Value) -> String {
 /// The friction characteristic at preload (the paper's Fig. 7): the reconstructed
 /// `T = -F - sgn(v_rel) mu0 dN` against v_rel, with the fitted branches.
 fn friction_figure(out: &Path, id: &Identified) -> Result<PathBuf> {
-    let p = id.final_fit().params;
-    let mu0 = p[8];
+    friction_curve(out, &id.signals, &crate::identify::belt_model(&id.rig.rig, &id.final_fit().params))
+}
+
+/// The reconstructed friction against v_rel with the model's branches.
+pub(crate) fn friction_curve(
+    out: &Path,
+    signals: &[crate::identify::reconstruct::Signals],
+    model: &crate::model::BeltModel,
+) -> Result<PathBuf> {
+    let mu0 = model.friction.mu0;
     // Samples whose friction is within its noise of zero have lifted off: there the
     // clamp, not the branch, sets the force, so they are drawn apart.
     let (mut vr, mut tt, mut vl, mut tl) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    for s in &id.signals {
+    for s in signals {
         for i in s.slip_samples() {
-            let t = -s.f[i] - s.v_rel[i].signum() * mu0 * s.dn(&id.rig.rig, i);
+            let t = -s.f[i] - s.v_rel[i].signum() * mu0 * s.dn(&model.rig, i);
             if s.f[i].abs() < 3.0 * s.info.sigma_f {
                 vl.push(s.v_rel[i]);
                 tl.push(t);
@@ -343,7 +351,6 @@ fn friction_figure(out: &Path, id: &Identified) -> Result<PathBuf> {
         }
     }
     let umax = vr.iter().fold(0.0f64, |a, b| a.max(b.abs()));
-    let model = crate::identify::belt_model(&id.rig.rig, &p);
     let grid: Vec<f64> = (0..=400).map(|k| -umax + 2.0 * umax * k as f64 / 400.0).collect();
     let curve: Vec<f64> =
         grid.iter().map(|&v| if v >= 0.0 { model.branch(1.0, v) } else { -model.branch(-1.0, -v) }).collect();
@@ -368,15 +375,26 @@ fn friction_figure(out: &Path, id: &Identified) -> Result<PathBuf> {
 /// effect, the augmented one: the winning signature before and after.
 fn residual_figure(out: &Path, id: &Identified) -> Result<PathBuf> {
     let base = crate::identify::belt_model(&id.rig.rig, &id.final_fit().params);
+    let aug = id.diagnosis.as_ref().and_then(|d| d.augmented.as_ref()).map(|a| &a.model);
+    residual_panels(out, &id.signals, &base, aug)
+}
+
+/// The friction residual of `base` (and of `aug`, if given) against time and v_rel.
+pub(crate) fn residual_panels(
+    out: &Path,
+    signals: &[crate::identify::reconstruct::Signals],
+    base: &crate::model::BeltModel,
+    aug: Option<&crate::model::BeltModel>,
+) -> Result<PathBuf> {
     let series = |m: &crate::model::BeltModel| {
-        let r = crate::diagnose::residuals::residuals(m, &id.signals);
+        let r = crate::diagnose::residuals::residuals(m, signals);
         let t: Vec<f64> = r.slip.iter().map(|s| s.t).collect();
         let v: Vec<f64> = r.slip.iter().map(|s| s.sign * s.u).collect();
         let e: Vec<f64> = r.slip.iter().map(|s| s.resid).collect();
         (t, v, e)
     };
-    let (tb, vb, eb) = series(&base);
-    let aug = id.diagnosis.as_ref().and_then(|d| d.augmented.as_ref()).map(|a| series(&a.model));
+    let (tb, vb, eb) = series(base);
+    let aug = aug.map(series);
     let mut over_t = vec![Series::dots(&tb, &eb, MEASURED, "base model")];
     let mut over_v = vec![Series::dots(&vb, &eb, MEASURED, "base model")];
     if let Some((ta, va, ea)) = &aug {

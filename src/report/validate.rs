@@ -12,6 +12,9 @@ use serde_json::json;
 use std::fmt::Write as _;
 use std::path::Path;
 
+/// The fixed file names of a validate report (figures per recording come in addition).
+pub const FILES: [&str; 4] = ["summary.json", "report.md", "friction.png", "residual.png"];
+
 fn params_json(m: &Model) -> serde_json::Value {
     let v = match m {
         Model::Belt(m) => toml::Value::try_from(m),
@@ -75,6 +78,8 @@ pub fn write(out: &Path, sc: &Scored, model_path: &Path) -> Result<Written> {
     let mut figures = Vec::new();
     match sc {
         Scored::Belt(b) => {
+            figures.push(super::identify::friction_curve(out, &b.signals, &b.model)?);
+            figures.push(super::identify::residual_panels(out, &b.signals, &b.model, None)?);
             for (s, v) in b.signals.iter().zip(&b.validations) {
                 figures.push(super::identify::time_figure(out, s, v)?);
                 figures.push(super::identify::phase_figure(out, s, v)?);
@@ -89,7 +94,14 @@ pub fn write(out: &Path, sc: &Scored, model_path: &Path) -> Result<Written> {
             }
         }
     }
-    folder.put("report.md", markdown(sc, model_path, &summary).as_bytes())?;
+    let mut md = markdown(sc, model_path, &summary);
+    md.push_str("## Figures\n\n");
+    for f in &figures {
+        if let Some(name) = f.file_name() {
+            md.push_str(&format!("![{0}]({0})\n\n", name.to_string_lossy()));
+        }
+    }
+    folder.put("report.md", md.as_bytes())?;
     let mut files = folder.files;
     files.extend(figures);
     Ok(Written { files, summary })
