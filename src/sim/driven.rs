@@ -176,6 +176,16 @@ impl HybridSystem<DIM> for DrivenSystem {
         }
     }
 
+    /// A sine drive's steps span at most an eighth of its period: the drive's rate then
+    /// changes sign at most once within a step, so a stick limit that the drive touches
+    /// only briefly shows as an interior minimum and cannot be stepped over.
+    fn h_max(&self) -> f64 {
+        match &self.drive {
+            Drive::Sine(s) if s.frequency > 0.0 && s.amplitude != 0.0 => 0.125 / s.frequency,
+            _ => f64::INFINITY,
+        }
+    }
+
     fn n_events(&self, phase: &Phase) -> usize {
         if *phase == Phase::Stick {
             2

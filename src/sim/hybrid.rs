@@ -45,6 +45,10 @@ pub trait HybridSystem<const N: usize> {
     /// the surface (for example `v = v_b` on entering stick). `chatter` counts the
     /// switchings that came just before at the same instant.
     fn switch(&self, mode: &Self::Mode, k: usize, x: &mut [f64; N], chatter: u32) -> Self::Mode;
+    /// The longest step the system's own time scales allow (a periodic drive's).
+    fn h_max(&self) -> f64 {
+        f64::INFINITY
+    }
     /// The next time after `t` at which the right-hand side has a kink in time (the
     /// samples of a recorded drive); steps end there instead of straddling it.
     fn next_break(&self, _t: f64) -> f64 {
@@ -254,7 +258,7 @@ pub fn run<const N: usize, S: HybridSystem<N>, O: Observer<N, S::Mode>>(
     while x[0] < t_end {
         let t = x[0];
         let remaining = t_end - t;
-        h = h.min(settings.h_max);
+        h = h.min(settings.h_max).min(sys.h_max());
         if h > remaining || h * 1.01 >= remaining {
             h = remaining;
         }

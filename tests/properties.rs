@@ -1,0 +1,153 @@
+//! Property tests of the simulator on random valid models (issue 6): every run either
+//! finishes with the energy balance held and the switchings consistent, or stops with
+//! a message naming the time and the state. Never a panic or a hang.
+
+use frictionid::model::{
+    parse_model, BeltModel, DrivenFriction, DrivenModel, DrivenRig, Initial, Model, SineDrive,
+};
+use frictionid::sim::{self, BeltRun, Settings};
+use proptest::prelude::*;
+
+/// The SI rig's model file with every number of the rig and the friction law scaled by
+/// its own factor (the file's checks refuse what is not a valid model).
+fn scaled_model(f: &[f64]) -> Option<BeltModel> {
+    let text =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/models/si_pos.toml")).ok()?;
+    let mut k = 0;
+    let mut out = String::new();
+    for line in text.lines() {
+        let scalable = [
+            "m ", "J ", "k1", "k2", "k3", "mu0", "Ts_p", "Tmin_p", "vmax_p", "Tinf_n", "A1", "A2", "t1", "t2",
+        ];
+        match line.split_once('=') {
+            Some((key, rest))
+                if scalable.iter().any(|s| key.trim_start().starts_with(s.trim())) && key.trim() != "r" =>
+            {
+                let v: f64 = rest.split('#').next()?.trim().parse().ok()?;
+                out.push_str(&format!("{key}= {}\n", v * f[k % f.len()]));
+                k += 1;
+            }
+            _ => {
+                out.push_str(line);
+                out.push('\n');
+            }
+        }
+    }
+    match parse_model(&out, "random.toml").ok()?.model {
+        Model::Belt(m) => Some(m),
+        Model::DrivenMass(_) => None,
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 128, ..ProptestConfig::default() })]
+
+    #[test]
+    fn belt_runs_keep_the_energy_balance_and_stick_with_the_belt(
+        f in prop::collection::vec(0.5f64..2.0, 14),
+        c1 in 0.0f64..0.3,
+        c2 in 0.0f64..0.3,
+        v_b in prop_oneof![0.02f64..0.4, -0.4f64..-0.02],
+    ) {
+        let Some(mut m) = scaled_model(&f) else { return Ok(()) };
+        m.rig.c1 = c1;
+        m.rig.c2 = c2;
+        let run = BeltRun { v_b, t0: 0.0, duration: 4.0, rate: Some(250.0), initial: Initial::default() };
+        let settings = Settings::new().with_rtol(1e-11).unwrap().with_max_steps(2_000_000).unwrap();
+        match sim::simulate_belt(&m, &run, &settings, |_| {}) {
+            Ok(tr) => {
+                let scale = tr.energy.iter().chain(&tr.work_dissipated).chain(&tr.work_friction)
+                    .fold(0.0f64, |a, b| a.max(b.abs())).max(1e-300);
+                for i in 0..tr.t.len() {
+                    let res = tr.energy[i] - tr.energy[0] - (tr.work_friction[i] - tr.work_dissipated[i]);
+                    prop_assert!(res.abs() / scale < 1e-7, "energy balance {:e} at t = {}", res / scale, tr.t[i]);
+                    if tr.mode[i] == 0 {
+                        prop_assert!((tr.v[i] - v_b).abs() <= 1e-9 * v_b.abs(), "stuck at v = {} with v_b = {v_b}", tr.v[i]);
+                    }
+                }
+                for s in &tr.switches {
+                    prop_assert!(s.from != s.to, "a switching that changes nothing at t = {}", s.t);
+                }
+            }
+            Err(e) => {
+                let msg = e.to_string();
+                prop_assert!(msg.contains("t =") && msg.contains("state"), "{msg}");
+            }
+        }
+    }
+
+    #[test]
+    fn driven_runs_stop_only_at_rest_and_end(
+        big_m in 0.1f64..100.0,
+        fc in 0.0f64..50.0,
+        fv in 0.0f64..200.0,
+        offset in -5.0f64..5.0,
+        amplitude in 0.0f64..100.0,
+        frequency in 0.1f64..5.0,
+    ) {
+        let m = DrivenModel {
+            rig: DrivenRig { big_m },
+            friction: DrivenFriction { fc, fv, offset },
+            effects: Default::default(),
+        };
+        let drive = sim::driven::Drive::Sine(SineDrive { amplitude, frequency, bias: 0.0 });
+        let span = sim::DrivenRun { t0: 0.0, duration: 2.0, rate: Some(200.0), q0: 0.0 };
+        let settings = Settings::new().with_rtol(1e-10).unwrap().with_max_steps(2_000_000).unwrap();
+        match sim::simulate_driven(&m, drive, &span, &settings, |_| {}) {
+            Ok(tr) => {
+                prop_assert_eq!(tr.t.len(), 401);
+                for i in 0..tr.t.len() {
+                    if tr.mode[i] == 0 {
+                        prop_assert_eq!(tr.qd[i], 0.0);
+                        // Stuck: the net drive lies within the static friction.
+                        prop_assert!((tr.u[i] - offset).abs() <= fc * (1.0 + 1e-6) + 1e-9, "stuck at u = {}", tr.u[i]);
+                    } else {
+                        prop_assert!(tr.qd[i] * tr.mode[i] as f64 >= -1e-9, "moving against its phase");
+                    }
+                }
+            }
+            Err(e) => {
+                let msg = e.to_string();
+                prop_assert!(msg.contains("t =") && msg.contains("state"), "{msg}");
+            }
+        }
+    }
+}
+
+/// A run that cannot finish within its bounds stops naming the time and the state.
+#[test]
+fn a_run_out_of_steps_names_the_time_and_state() {
+    let Some(m) = scaled_model(&[1.0]) else { panic!("the SI model parses") };
+    let run = BeltRun { v_b: 0.13, t0: 0.0, duration: 20.0, rate: None, initial: Initial::default() };
+    let settings = Settings::new().with_max_steps(200).unwrap();
+    let e = sim::simulate_belt(&m, &run, &settings, |_| {}).unwrap_err().to_string();
+    assert!(e.contains("more than 200 steps") && e.contains("t =") && e.contains("state"), "{e}");
+}
+
+/// Found by the property test above: a sine drive that exceeds the static friction for
+/// a few percent of its period, on a light mass. Steps in stick used to span the
+/// excursion (nothing moves in stick to bound them), so the breakaway was missed.
+#[test]
+fn a_brief_excursion_past_the_static_friction_breaks_away() {
+    let m = DrivenModel {
+        rig: DrivenRig { big_m: 0.1 },
+        friction: DrivenFriction { fc: 35.2724496612762, fv: 56.686087658977264, offset: 0.0 },
+        effects: Default::default(),
+    };
+    let drive = sim::driven::Drive::Sine(SineDrive {
+        amplitude: 35.6640098246489,
+        frequency: 0.8909819544450566,
+        bias: 0.0,
+    });
+    let span = sim::DrivenRun { t0: 0.0, duration: 2.0, rate: Some(200.0), q0: 0.0 };
+    let tr =
+        sim::simulate_driven(&m, drive, &span, &Settings::new().with_rtol(1e-10).unwrap(), |_| {}).unwrap();
+    // Two excursions (the positive and the negative peak) within 2 s, each a breakaway.
+    let breakaways = tr.switches.iter().filter(|s| s.from == 0).count();
+    assert!(breakaways >= 2, "{:?}", tr.switches);
+    for i in 0..tr.t.len() {
+        if tr.mode[i] == 0 {
+            assert!(tr.u[i].abs() <= 35.2724496612762 * (1.0 + 1e-9), "stuck at u = {}", tr.u[i]);
+        }
+    }
+}
