@@ -108,6 +108,10 @@ use crate::error::InputError;
 pub fn read_table(path: &Path) -> Result<Table> {
     let bytes = std::fs::read(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
     let file = path.display().to_string();
+    let rows = bytes.iter().filter(|b| **b == b'\n').count() as u64;
+    if let Some(free) = available_memory() {
+        check_fits(rows, free, &file)?;
+    }
     let text = String::from_utf8(bytes).map_err(|e| InputError {
         file: file.clone(),
         line: None,
@@ -115,6 +119,39 @@ pub fn read_table(path: &Path) -> Result<Table> {
         message: format!("not UTF-8 text (invalid byte at offset {})", e.utf8_error().valid_up_to()),
     })?;
     Ok(parse_table(&text, &file)?)
+}
+
+/// Peak memory per sample of the heaviest run (the belt rig's identify): 265 bytes
+/// measured on 10^7 samples (README, Limits), with a margin for the refinement.
+pub const BYTES_PER_SAMPLE: u64 = 400;
+
+/// Memory the system can still give (Linux's MemAvailable), if it says.
+fn available_memory() -> Option<u64> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+/// A recording of `rows` rows must fit in `free` bytes at [`BYTES_PER_SAMPLE`]: past
+/// that, a clear error now instead of an allocation failure later.
+pub fn check_fits(rows: u64, free: u64, file: &str) -> std::result::Result<(), InputError> {
+    let need = rows.saturating_mul(BYTES_PER_SAMPLE);
+    if need <= free {
+        return Ok(());
+    }
+    let gb = |b: u64| b as f64 / 1e9;
+    Err(InputError {
+        file: file.into(),
+        line: None,
+        field: None,
+        message: format!(
+            "{rows} rows need about {:.1} GB to process, more than the {:.1} GB this machine has free: \
+             split the recording, or decimate it to the rate its dynamics need",
+            gb(need),
+            gb(free)
+        ),
+    })
 }
 
 /// Parse the text of a CSV table; `file` names it in errors.
@@ -199,4 +236,20 @@ pub fn parse_table(text: &str, file: &str) -> std::result::Result<Table, InputEr
         return Err(err(Some(header_line), None, "no data rows after the header".into()));
     }
     Ok(Table { file: file.to_string(), header, columns, lines, header_line })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_recording_past_the_memory_is_refused_with_its_size() {
+        assert!(check_fits(10_000_000, 24_000_000_000, "a.csv").is_ok());
+        let e = check_fits(100_000_000, 24_000_000_000, "big.csv").unwrap_err().to_string();
+        assert!(
+            e.contains("big.csv") && e.contains("100000000 rows need about 40.0 GB") && e.contains("24.0 GB"),
+            "{e}"
+        );
+        assert!(check_fits(u64::MAX, 1, "x.csv").is_err());
+    }
 }
