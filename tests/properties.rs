@@ -151,3 +151,62 @@ fn a_brief_excursion_past_the_static_friction_breaks_away() {
         }
     }
 }
+
+/// Short random recordings through identify (issue 6): a model or an error, never a
+/// panic, each within a minute. Without the diagnosis: a 566-sample recording at 10 Hz
+/// took 69 s through it (no panic, no memory growth: 10 MB), too slow for a test.
+mod short_recordings {
+    use frictionid::identify::{identify, Options, Stage};
+    use proptest::prelude::*;
+    use std::path::Path;
+
+    fn write(rows: &[(f64, f64)], dt: f64, case: u64) -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("frictionid_prop_{}_{case}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("si_pos_noisy.csv");
+        let mut text = String::from("t,x,phi\n");
+        for (i, (x, phi)) in rows.iter().enumerate() {
+            text.push_str(&format!("{},{x},{phi}\n", i as f64 * dt));
+        }
+        std::fs::write(&path, text).unwrap();
+        path
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 32, ..ProptestConfig::default() })]
+
+        #[test]
+        fn identify_answers_every_short_recording(
+            rows in prop::collection::vec((-1e-2f64..1e-2, -1e-2f64..1e-2), 3..400),
+            dt in prop_oneof![Just(1e-3), 1e-4f64..1e-2],
+            stick_slip in any::<bool>(),
+            case in any::<u64>(),
+        ) {
+            // Half the cases: a sawtooth at the belt speed (stick) with random drops
+            // (slip), so that the later stages run too, not only the first refusal.
+            let rows: Vec<(f64, f64)> = if stick_slip {
+                let mut x = 0.0;
+                rows.iter().enumerate().map(|(i, (a, b))| {
+                    x = if i % 97 < 70 { x + 0.13 * dt } else { x - 0.3 * dt + 1e-4 * a };
+                    (x, 1e-3 * b)
+                }).collect()
+            } else {
+                rows
+            };
+            let path = write(&rows, dt, case);
+            let opts = Options {
+                recordings: vec![path.clone()],
+                rig: Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/models/si_rig.toml"),
+                stage: Stage::OutputError,
+                diagnose: false,
+            };
+            let started = std::time::Instant::now();
+            let r = identify(&opts, &mut |_| {});
+            let _ = std::fs::remove_dir_all(path.parent().unwrap());
+            if let Err(e) = &r {
+                prop_assert!(!e.to_string().is_empty());
+            }
+            prop_assert!(started.elapsed().as_secs() < 60, "took {:?}", started.elapsed());
+        }
+    }
+}
