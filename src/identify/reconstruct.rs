@@ -14,8 +14,9 @@ pub struct Signals {
     pub dt: f64,
     pub t: Vec<f64>,
     pub v_b: f64,
-    /// Arm of the angle body [m]: y = r phi.
-    pub r: f64,
+    /// The rig's constants the force was reconstructed with (its arm `r` gives
+    /// y = r phi; the springs and masses give the stuck block's motion).
+    pub rig: crate::model::BeltRig,
     /// Measured (unfiltered) block displacement and angle-body leg displacement.
     pub x_meas: Vec<f64>,
     pub y_meas: Vec<f64>,
@@ -179,7 +180,7 @@ pub fn reconstruct(rec: &Recording, rig: &RigFile) -> Result<Signals> {
         dt: rec.dt,
         t,
         v_b: rec.v_b,
-        r: r.r,
+        rig: r.clone(),
         x_meas: rec.x.clone(),
         y_meas,
         x,

@@ -68,6 +68,16 @@ impl Segment {
     /// Samples `a..=b` of a recording; the initial state is taken at `a`.
     fn new(s: &Signals, a: usize, b: usize) -> Segment {
         let (xscale, yscale) = (s.x_scale, s.y_scale);
+        let start = stuck_state(s, a, b);
+        // Time stuck at `a`: from the re-stick the stuck motion dates, else from the
+        // segmentation's stick start.
+        let stuck_for = match (start, s.stuck_from[a]) {
+            (Some(st), Some(from)) => {
+                restick(s, from, a, st[0]).map_or((a - from) as f64 * s.dt, |t| s.t[a] - t)
+            }
+            (None, Some(from)) => (a - from) as f64 * s.dt,
+            (_, None) => 0.0,
+        };
         // The noise read from the spectrum, never below a round-off floor.
         let sx = s.info.sigma_x.max(1e-9 * xscale).max(f64::MIN_POSITIVE);
         let sy = s.info.sigma_y.max(1e-9 * yscale).max(f64::MIN_POSITIVE);
@@ -80,13 +90,119 @@ impl Segment {
             y: s.y_meas[a..=b].to_vec(),
             sx,
             sy,
-            start: [s.x[a], s.y[a], s.w[a]],
+            start: start.unwrap_or([s.x[a], s.y[a], s.w[a]]),
             slid: s.s_dist[a],
-            stuck_for: s.stuck_from[a].map_or(0.0, |from| (a - from) as f64 * s.dt),
+            stuck_for,
             scale: [xscale.max(sx), yscale.max(sy), (yscale / s.dt).max(s.v_b.abs())],
             slips: s.slip_directions(a, b),
         }
     }
+}
+
+/// The state (x, y, w) at sample `a` of a block stuck to the belt, from the measured x
+/// and y of `a`'s stick phase up to sample `b` (its smeared ends left out) by linear
+/// least squares; `None` when `a` is not in a stick phase or it has too few samples.
+///
+/// In stick `v = v_b`, so x is a line of known slope, and the angle body is a linear
+/// oscillator driven by it (MODEL.md §1, the angle-body equation with `v = v_b`). With the
+/// state (y, w, x, 1) the stuck motion is `exp(A t)` times its initial value, so every
+/// measured x and y of the stick phase is linear in (x, y, w) at `a`, each weighted by its
+/// sensor noise. The zero-phase low-pass rings near every breakaway and re-stick (by
+/// tenths of a millimetre in a stick phase a cycle of the angle body long), and a start
+/// read from it can lie on the wrong side of a breakaway the angle body's swing only just
+/// reaches: the simulated block then stays stuck, and no local step of the initial state
+/// finds the breakaway again. This estimate is at the noise.
+fn stuck_state(s: &Signals, a: usize, b: usize) -> Option<[f64; 3]> {
+    use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
+    let &(p, e0) = s.sticks.iter().find(|&&(p, q)| p <= a && a < q)?;
+    // The detected ends of a stick phase are smeared over the segmentation window.
+    let trim = s.info.segmentation_window / 2 + 1;
+    let (lo, hi) = ((p + trim).min(a), b.min(e0.saturating_sub(trim)));
+    if hi < lo + 10 {
+        return None;
+    }
+    let rig = &s.rig;
+    let big_m = rig.big_m();
+    let (sx, sy) = (s.info.sigma_x.max(f64::MIN_POSITIVE), s.info.sigma_y.max(f64::MIN_POSITIVE));
+    // d/dt (y, w, x, 1) = A (y, w, x, 1) while stuck.
+    #[rustfmt::skip]
+    let a_mat = Matrix4::new(
+        0.0, 1.0, 0.0, 0.0,
+        -(rig.k2 + rig.k3) / big_m, -(rig.c1 + rig.c2) / big_m, rig.k2 / big_m, rig.c1 * s.v_b / big_m,
+        0.0, 0.0, 0.0, s.v_b,
+        0.0, 0.0, 0.0, 0.0,
+    );
+    let step = (a_mat * s.dt).exp();
+    let (mut normal, mut rhs) = (Matrix3::zeros(), Vector3::zeros());
+    let mut add = |row: Vector3<f64>, value: f64, sigma: f64| {
+        normal += row * row.transpose() / (sigma * sigma);
+        rhs += row * value / (sigma * sigma);
+    };
+    // The propagator from sample lo; the unknowns are (x, y, w) there.
+    let mut phi = Matrix4::identity();
+    let mut to_a = phi;
+    for i in lo..=hi.max(a) {
+        if i == a {
+            to_a = phi;
+        }
+        if i <= hi {
+            add(Vector3::new(phi[(2, 2)], phi[(2, 0)], phi[(2, 1)]), s.x_meas[i] - phi[(2, 3)], sx);
+            add(Vector3::new(phi[(0, 2)], phi[(0, 0)], phi[(0, 1)]), s.y_meas[i] - phi[(0, 3)], sy);
+        }
+        phi = step * phi;
+    }
+    let sol = normal.try_inverse()? * rhs;
+    let at_a = to_a * Vector4::new(sol[1], sol[2], sol[0], 1.0);
+    at_a.iter().all(|v| v.is_finite()).then(|| [at_a[2], at_a[0], at_a[1]])
+}
+
+/// When the block re-stuck before sample `a` (stuck since about sample `from`, where
+/// the segmentation put it), given its displacement `x_a` at `a` in stick.
+///
+/// While stuck, x follows the line `x_a + v_b (t - t_a)` back to the re-stick; before it
+/// the block slipped and joined the belt speed with a finite relative acceleration (v
+/// is continuous, its derivative jumps), so the measured x leaves the line as
+/// `alpha (t - t_s)^2 + beta (t - t_s)^3`. The re-stick `t_s` is the change point that
+/// fits best (least squares in alpha and beta for each t_s on a grid a tenth of a sample
+/// apart, over a segmentation window either side of `from`). The segmentation's own
+/// stick start lags it by a few milliseconds (its derivative window smears the approach),
+/// which `dwell_time` would turn into a bias of its time constant. `None` when the
+/// recording starts stuck or the best change point is at the edge of the search.
+fn restick(s: &Signals, from: usize, a: usize, x_a: f64) -> Option<f64> {
+    let w = s.info.segmentation_window;
+    if from < w + 4 || a <= from {
+        return None;
+    }
+    let (lo, hi) = (from - w, (from + w).min(a));
+    let d: Vec<(f64, f64)> =
+        (lo..=a).map(|i| (s.t[i], s.x_meas[i] - x_a - s.v_b * (s.t[i] - s.t[a]))).collect();
+    let ssr = |ts: f64| {
+        // Least squares of d on (t - ts)^2 and (t - ts)^3 over the samples before ts;
+        // those after it are stuck and leave d itself.
+        let (mut m, mut r, mut tail) = ([[0.0; 2]; 2], [0.0; 2], 0.0);
+        for &(t, di) in &d {
+            if t < ts {
+                let q = [(t - ts).powi(2), (t - ts).powi(3)];
+                for j in 0..2 {
+                    r[j] += q[j] * di;
+                    for k in 0..2 {
+                        m[j][k] += q[j] * q[k];
+                    }
+                }
+            }
+            tail += di * di;
+        }
+        let det = m[0][0] * m[1][1] - m[0][1] * m[1][0];
+        if det <= 0.0 {
+            return tail;
+        }
+        let c = [(m[1][1] * r[0] - m[0][1] * r[1]) / det, (m[0][0] * r[1] - m[1][0] * r[0]) / det];
+        tail - c[0] * r[0] - c[1] * r[1]
+    };
+    let steps = 10 * (hi - lo);
+    let (k, _) =
+        (0..=steps).map(|k| (k, ssr(s.t[lo] + k as f64 * s.dt / 10.0))).min_by(|p, q| p.1.total_cmp(&q.1))?;
+    (k > 0 && k < steps).then(|| s.t[lo] + k as f64 * s.dt / 10.0)
 }
 
 pub(crate) fn segments(signals: &[Signals]) -> Vec<Segment> {

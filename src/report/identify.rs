@@ -473,7 +473,7 @@ fn time_figure(
 
 /// Simulated phi in the leg displacement y = r phi of the measurement.
 fn scaled(phi: &[f64], s: &crate::identify::reconstruct::Signals) -> Vec<f64> {
-    phi.iter().map(|p| p * s.r).collect()
+    phi.iter().map(|p| p * s.rig.r).collect()
 }
 
 /// Phase planes (the paper's Fig. 9), measured against the long simulation.
