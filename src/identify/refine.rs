@@ -598,9 +598,14 @@ pub(crate) fn fittable_segments(signals: &[Signals], identified: &[bool; 9]) -> 
 
 /// Refine the equation-error fit through the simulator.
 pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settings) -> Result<Refined> {
+    // What goes wrong here is the recordings' (exit 1, naming them), not the command's.
+    let files = signals.iter().map(|s| s.file.as_str()).collect::<Vec<_>>().join(", ");
+    let data_error = |message: String| {
+        crate::Error::Input(crate::InputError { file: files.clone(), line: None, field: None, message })
+    };
     let (segs, dropped) = fittable_segments(signals, &start.identified);
     if segs.is_empty() {
-        return Err(crate::Error::Usage(
+        return Err(data_error(
             "no cycle to refine on: every cycle slips on a branch that is not identified".into(),
         ));
     }
@@ -613,7 +618,10 @@ pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settin
         build: &build,
     };
     let cost_before = segments_cost(&build(&start.params), &segs, settings);
-    let oe = fit_output_error(&segs, space, settings, 60)?;
+    let oe = fit_output_error(&segs, space, settings, 60).map_err(|e| match e {
+        crate::Error::Usage(m) => data_error(m),
+        e => e,
+    })?;
     let params: Params = oe.theta.clone().try_into().expect("nine parameters");
     let (j, chi2, iterations, samples) = (oe.jacobian.clone(), oe.chi2, oe.iterations, oe.samples);
     let mut warnings: Vec<String> = start
