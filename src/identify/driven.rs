@@ -53,6 +53,8 @@ pub struct Processed {
     /// Noise of the decimated velocity [m/s]: the position's noise floor carried through
     /// the filter, the derivative and the decimation.
     pub sigma_qd: f64,
+    /// The decimated samples each `Part` keeps (see [`Processed::rows`]).
+    keep: [Vec<bool>; 3],
 }
 
 impl Processed {
@@ -145,7 +147,7 @@ pub fn process(rec: &DrivenRecording, rig: &DrivenRigFile) -> Result<Processed> 
             format!("{} samples are too few: cutting {border} at each end and decimating by {decimate} needs {needed}", rec.q.len()),
         ));
     }
-    Ok(Processed {
+    let mut p = Processed {
         name: rec.name.clone(),
         file: rec.file.clone(),
         t0: rec.t0,
@@ -162,7 +164,12 @@ pub fn process(rec: &DrivenRecording, rig: &DrivenRigFile) -> Result<Processed> 
         decimate,
         guard,
         sigma_qd,
-    })
+        keep: Default::default(),
+    };
+    for part in [Part::All, Part::Train, Part::Test] {
+        p.keep[part as usize] = p.keep_mask(part)?;
+    }
+    Ok(p)
 }
 
 /// The base model with the parameter vector `theta` (`BASE` order), then `effect`'s.
@@ -230,9 +237,20 @@ impl Processed {
     /// of `sgn(q')` over that time, so near a reversal neither the force nor the
     /// regressors are what the law says at the sample).
     pub fn rows<const K: usize>(&self, part: Part, columns: [&[f64]; K]) -> Result<[Vec<f64>; K]> {
+        let keep = &self.keep[part as usize];
+        let mut out: [Vec<f64>; K] = std::array::from_fn(|_| Vec::new());
+        for (o, c) in out.iter_mut().zip(columns) {
+            let d = iir::decimate(c, self.decimate).map_err(|e| input_err(&self.file, e))?;
+            *o = d.into_iter().zip(keep).filter(|(_, m)| **m).map(|(v, _)| v).collect();
+        }
+        Ok(out)
+    }
+
+    /// Which decimated samples of `part` [`Processed::rows`] keeps: the data's alone, so
+    /// found once, not at every evaluation of a fit.
+    fn keep_mask(&self, part: Part) -> Result<Vec<bool>> {
         let (a, b) = self.range(part);
-        let dec = |v: &[f64]| iir::decimate(v, self.decimate).map_err(|e| input_err(&self.file, e));
-        let qd = dec(&self.qd[a..b])?;
+        let qd = iir::decimate(&self.qd[a..b], self.decimate).map_err(|e| input_err(&self.file, e))?;
         let g = self.guard;
         let mut near = vec![false; b - a];
         for i in a + 1..b {
@@ -241,28 +259,11 @@ impl Processed {
                 near[lo..hi].iter_mut().for_each(|v| *v = true);
             }
         }
-        let keep: Vec<bool> = qd
+        Ok(qd
             .iter()
             .enumerate()
             .map(|(k, v)| v.abs() > 3.0 * self.sigma_qd && !near[k * self.decimate])
-            .collect();
-        let mut out: [Vec<f64>; K] = std::array::from_fn(|_| Vec::new());
-        for (o, c) in out.iter_mut().zip(columns) {
-            *o = dec(c)?.into_iter().zip(&keep).filter(|(_, m)| **m).map(|(v, _)| v).collect();
-        }
-        Ok(out)
-    }
-
-    /// Half the time resolution of the processing, in samples: `1 / (2 f)` with `f` the
-    /// lower of the low-pass cutoff and the decimation filter's edge.
-    pub fn guard(&self) -> usize {
-        let fs = 1.0 / self.dt;
-        let f = if self.decimate > 1 {
-            self.cutoff.min(0.8 * fs / (2.0 * self.decimate as f64))
-        } else {
-            self.cutoff
-        };
-        (fs / (2.0 * f)).ceil() as usize
+            .collect())
     }
 }
 
