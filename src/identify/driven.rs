@@ -53,8 +53,10 @@ pub struct Processed {
     /// Noise of the decimated velocity [m/s]: the position's noise floor carried through
     /// the filter, the derivative and the decimation.
     pub sigma_qd: f64,
-    /// The decimated samples each `Part` keeps (see [`Processed::rows`]).
+    /// The decimated samples each `Part` keeps (see [`Processed::rows`]), and the
+    /// measured force there: the data's alone, found once for every fit.
     keep: [Vec<bool>; 3],
+    u_rows: [Vec<f64>; 3],
 }
 
 impl Processed {
@@ -165,9 +167,13 @@ pub fn process(rec: &DrivenRecording, rig: &DrivenRigFile) -> Result<Processed> 
         guard,
         sigma_qd,
         keep: Default::default(),
+        u_rows: Default::default(),
     };
     for part in [Part::All, Part::Train, Part::Test] {
         p.keep[part as usize] = p.keep_mask(part)?;
+        let (a, b) = p.range(part);
+        let [u] = p.rows(part, [&p.u[a..b]])?;
+        p.u_rows[part as usize] = u;
     }
     Ok(p)
 }
@@ -222,8 +228,8 @@ pub fn forces(m: &DrivenModel, data: &[Processed], part: Part) -> Result<(Vec<f6
     for s in data {
         let (a, b) = s.range(part);
         let pred: Vec<f64> = (a..b).map(|i| inverse_force(m, s.qd[i], s.qdd[i])).collect();
-        let [yd, pd] = s.rows(part, [&s.u[a..b], &pred])?;
-        y.extend(yd);
+        let [pd] = s.rows(part, [&pred])?;
+        y.extend_from_slice(&s.u_rows[part as usize]);
         p.extend(pd);
     }
     Ok((y, p))
@@ -246,8 +252,7 @@ impl Processed {
         Ok(out)
     }
 
-    /// Which decimated samples of `part` [`Processed::rows`] keeps: the data's alone, so
-    /// found once, not at every evaluation of a fit.
+    /// Which decimated samples of `part` [`Processed::rows`] keeps.
     fn keep_mask(&self, part: Part) -> Result<Vec<bool>> {
         let (a, b) = self.range(part);
         let qd = iir::decimate(&self.qd[a..b], self.decimate).map_err(|e| input_err(&self.file, e))?;
