@@ -76,12 +76,22 @@ fn main() -> ExitCode {
                     println!("  {k:>7} = {:.6} {se}", v.as_f64().unwrap_or(f64::NAN));
                 }
             }
-            println!(
-                "short-horizon NRMSE x {:.4}, v {:.4}; friction RMSE {:.4} N",
-                s["base"]["nrmse_x"].as_f64().unwrap_or(f64::NAN),
-                s["base"]["nrmse_v"].as_f64().unwrap_or(f64::NAN),
-                s["base"]["friction_rmse"].as_f64().unwrap_or(f64::NAN)
-            );
+            let num = |k: &str| s["base"][k].as_f64().unwrap_or(f64::NAN);
+            if s["kind"] == "driven_mass" {
+                println!(
+                    "relative force error {:.3} %; closed loop: position fit {:.4} %, force error {:.2} %",
+                    num("relative_force_error_percent"),
+                    num("closed_loop_fit_percent"),
+                    num("closed_loop_force_error_percent")
+                );
+            } else {
+                println!(
+                    "short-horizon NRMSE x {:.4}, v {:.4}; friction RMSE {:.4} N",
+                    num("nrmse_x"),
+                    num("nrmse_v"),
+                    num("friction_rmse")
+                );
+            }
             if !s["diagnosis"].is_null() {
                 println!("effect the model lacked: {}", s["selected_effect"].as_str().unwrap_or("none"));
             }
