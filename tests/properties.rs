@@ -153,7 +153,9 @@ fn a_brief_excursion_past_the_static_friction_breaks_away() {
 }
 
 /// Short random recordings through identify (issue 6): a model or an error, never a
-/// panic, each within a minute. Without the diagnosis: a 566-sample recording at 10 Hz
+/// panic, each within a minute. Of 32 cases about half run the whole pipeline to a
+/// model; the rest are refused (too short for the derivative window, no stick phase,
+/// one branch without slip samples). Without the diagnosis: a 566-sample recording at 10 Hz
 /// took 69 s through it (no panic, no memory growth: 10 MB), too slow for a test.
 mod short_recordings {
     use frictionid::identify::{identify, Options, Stage};
@@ -177,7 +179,7 @@ mod short_recordings {
 
         #[test]
         fn identify_answers_every_short_recording(
-            rows in prop::collection::vec((-1e-2f64..1e-2, -1e-2f64..1e-2), 3..400),
+            rows in prop::collection::vec((-1e-2f64..1e-2, -1e-2f64..1e-2), 3..3000),
             dt in prop_oneof![Just(1e-3), 1e-4f64..1e-2],
             stick_slip in any::<bool>(),
             case in any::<u64>(),
