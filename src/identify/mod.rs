@@ -227,9 +227,10 @@ pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identi
     let signals = load_signals(&opts.recordings, &rig, progress)?;
     progress("fitting the branches (equation error)");
     let obs = all_observations(&signals, &rig.rig);
-    let mut equation_error = fit::fit(&obs, &[1.0; 9]).map_err(|e| {
-        Error::Input(InputError { file: opts.rig.display().to_string(), line: None, field: None, message: e })
-    })?;
+    // A fit the data cannot support is the recordings' problem: name them.
+    let files = signals.iter().map(|s| s.file.as_str()).collect::<Vec<_>>().join(", ");
+    let mut equation_error = fit::fit(&obs, &[1.0; 9])
+        .map_err(|e| Error::Input(InputError { file: files, line: None, field: None, message: e }))?;
     mirror_missing(&mut equation_error, &signals, &rig.rig);
     let settings = sim_settings();
     // The refinement starts from the equation-error values, except that a velocity
