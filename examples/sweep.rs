@@ -247,7 +247,7 @@ fn table(cells: &[Cell], sizes: &[f64], reps: usize, need: usize, elapsed: f64, 
     .unwrap();
     writeln!(
         t,
-        "Total {:.1} min on one core{}.",
+        "Total {:.1} min of wall time{}.",
         elapsed / 60.0,
         if out_of_time { "; stopped by the time budget before every realisation ran" } else { "" }
     )
