@@ -203,8 +203,10 @@ impl Emitter {
         let t0 = s.y0[0];
         loop {
             let t = self.next_time();
-            if t > t_upto * (1.0 + 4.0 * f64::EPSILON)
-                + 4.0 * f64::EPSILON * f64::MIN_POSITIVE.max(t_upto.abs())
+            // Written so that a time that is not a number ends the loop too.
+            if !(t
+                <= t_upto * (1.0 + 4.0 * f64::EPSILON)
+                    + 4.0 * f64::EPSILON * f64::MIN_POSITIVE.max(t_upto.abs()))
             {
                 break;
             }
@@ -287,6 +289,14 @@ pub fn run<const N: usize, S: HybridSystem<N>, O: Observer<N, S::Mode>>(
         match first_crossing(sys, &mode, &s) {
             Some((k, theta)) => {
                 let mut xe = land(sys, &mode, k, &s, theta, settings, &atol, &mut stats);
+                if xe.iter().any(|v| !v.is_finite()) {
+                    return Err(stop(
+                        sys,
+                        &mode,
+                        &s.y0,
+                        "the switching state is not finite: the model cannot be integrated here",
+                    ));
+                }
                 emitter.emit(&s, xe[0], &mode, obs);
                 chatter = if xe[0] - last_switch <= instant { chatter + 1 } else { 0 };
                 if chatter > 0 {
