@@ -408,7 +408,8 @@ pub fn sign(v: f64) -> f64 {
     }
 }
 
-/// Fit `family` on `part` from `start` (the full parameter vector).
+/// Fit `family` on `part` from `start` (the full parameter vector; the base family is
+/// linear and solved exactly, so only its length matters there).
 pub fn fit_force(family: Family, data: &[Processed], part: Part, start: &[f64]) -> Result<ForceFit> {
     let free = family.free();
     let transforms = family.transforms();
@@ -444,8 +445,8 @@ pub fn fit_force(family: Family, data: &[Processed], part: Part, start: &[f64]) 
         out.problem.problem.as_ref().expect("the problem is kept").theta_of(&z)
     };
     let res = Residual { family, data, part, theta: theta.clone(), free: free.clone(), transforms };
-    let r = res.eval(&theta).map_err(|e| fail(e.to_string()))?;
-    let (y, _) = forces(&family.build(&theta), data, part)?;
+    let (y, p) = forces(&family.build(&theta), data, part)?;
+    let r = DVector::from_iterator(y.len(), y.iter().zip(&p).map(|(y, p)| p - y));
     let n = r.len();
     let rss = r.norm_squared();
     if !rss.is_finite() {
@@ -605,8 +606,8 @@ pub fn identify_driven(
         }
     }
     progress("least squares on the inverse dynamic model");
-    let start = linear_base(&signals, Part::All)?;
-    let base = fit_force(Family { effect: None }, &signals, Part::All, &start)?;
+    // The base is solved exactly inside fit_force; its start is only the vector's shape.
+    let base = fit_force(Family { effect: None }, &signals, Part::All, &[0.0; BASE.len()])?;
     let diagnosis = if diagnose {
         progress("diagnosis");
         Some(crate::diagnose::driven::diagnose_driven(&base, &signals)?)
