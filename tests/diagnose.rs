@@ -82,11 +82,7 @@ fn fade_is_found() {
     check("effect_fade_noisy.csv", "fade", &[("d", 0.2), ("s0", 0.3)]);
 }
 
-/// Not yet: the candidate fit does not reach the truth from the base optimum that has
-/// absorbed the effect (measured: g 0.367, tau 0.036 against 0.3, 0.05; the truth's own
-/// cost per sample on the same cycles is 1.0, the fit's 93). Run with `--ignored`.
 #[test]
-#[ignore = "g and tau not yet within 10 %"]
 fn dwell_time_is_found() {
     check("effect_dwell_time_noisy.csv", "dwell_time", &[("g", 0.3), ("tau", 0.05)]);
 }

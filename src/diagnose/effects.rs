@@ -160,18 +160,22 @@ impl Effect for DwellEffect {
         if b.len() < 10 {
             return Signature::none("too few breakaways", start);
         }
-        // The force the breakaway overcame, in the direction it slipped.
+        // The force the breakaway overcame beyond the model's static limit, in the
+        // direction it slipped.
         let y: Vec<f64> = b.iter().map(|b| -b.sign * b.resid).collect();
         let x: Vec<f64> = b.iter().map(|b| b.ts.ln()).collect();
         match regression_z(&y, &[x], 0) {
             Some((c, _, z)) => {
-                // y ~ T0 g ln ts near the middle: a start for g.
+                // The gain start: the mean excess over the static value, as the factor
+                // at the median stick time; else (a base whose static values absorbed the
+                // gain) the slope, y ~ T0 g ln ts near the middle.
                 let t0 = median(b.iter().map(|b| b.static_value).collect());
-                let g = (c / t0.max(1e-12)).clamp(0.01, 2.0);
+                let excess = y.iter().sum::<f64>() / y.len() as f64 / t0.max(1e-12);
+                let g = if excess > 0.0 { excess / (1.0 - (-1.0f64).exp()) } else { c / t0.max(1e-12) };
                 Signature {
                     z,
                     detail: format!("breakaway force against ln(stick time): {c:.3e} N (z = {z:.1})"),
-                    start: vec![g, tau0],
+                    start: vec![g.clamp(0.01, 2.0), tau0],
                 }
             }
             None => Signature::none("breakaways do not vary", start),

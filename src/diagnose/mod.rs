@@ -5,14 +5,17 @@
 //!    effect's signature ([`effects`]): a z-score from a regression on thinned samples
 //!    (one every derivative window plus guard band, so that neighbouring samples, which
 //!    the filters correlate, do not count twice). An effect whose z exceeds
-//!    [`Z_SCREEN`] becomes a candidate.
+//!    [`Z_SCREEN`] becomes a candidate. A base model off its noise floor makes every
+//!    signature present a candidate, the strongest on either the refined base or the
+//!    equation-error one first (each may have absorbed the effect in its own way).
 //! 2. **Scoring.** Each candidate is fitted on top of the base model by output error
 //!    (its parameters and the base's, jointly) on the first two thirds of every
 //!    recording, and scored on the held-out last third. It is selected only if it beats
 //!    the base model, refitted on the same part, on both counts: BIC lower by more than
 //!    [`BIC_MARGIN`] (Kass and Raftery's "very strong" evidence), and a held-out cost
 //!    lower by more than three standard deviations of that cost under the noise alone
-//!    (`3 sqrt(2 / N)` relative, N the held-out residuals). Else: none.
+//!    (`3 sqrt(2 / N)` relative, N the held-out residuals). Else: none. The first
+//!    candidate that passes at the noise floor ends the search.
 //! 3. **Refit and second round.** The selected effect is refitted on all data; the
 //!    augmented model's residuals are screened again to say whether anything is left.
 
@@ -159,6 +162,12 @@ pub fn screen(
     (sigs, res)
 }
 
+/// Whether an output-error cost per sample over `samples` samples is at the noise
+/// floor: above 1 by at most five standard deviations of that cost, sqrt(2 / N).
+fn at_noise_floor(cost: f64, samples: usize) -> bool {
+    cost <= 1.0 + 5.0 * (2.0 / samples as f64).sqrt()
+}
+
 /// The effect a round selects (its index in the library) and its fitted parameter vector.
 type Chosen = Option<(usize, Vec<f64>)>;
 
@@ -169,7 +178,8 @@ fn round(
     signals: &[Signals],
     base_effect: Option<(&dyn Effect, &[f64])>,
     base: &Params,
-    identified: &[bool; 9],
+    unrefined: &Params,
+    free: &[bool; 9],
     misfit: Option<(f64, usize)>,
     settings: &Settings,
 ) -> Result<(Round, Chosen)> {
@@ -183,21 +193,26 @@ fn round(
     let mut candidates: Vec<Candidate> =
         sigs.iter().map(|(i, s)| Candidate::screened(lib[*i].name(), s.z, s.detail.clone())).collect();
     // Candidates: signatures above the screen, or, when the base model does not reach
-    // the noise floor (its cost per sample above 1 by more than five standard
-    // deviations of that cost, sqrt(2 / N)), the strongest signatures whatever their z.
-    let misfit = misfit.is_some_and(|(cost, n)| cost > 1.0 + 5.0 * (2.0 / n as f64).sqrt());
+    // the noise floor, the strongest signatures whatever their z.
+    let misfit = misfit.is_some_and(|(cost, n)| !at_noise_floor(cost, n));
+    // The same signatures on the refinement's start, the equation-error fit: a base
+    // that may have absorbed an effect differently (or not at all).
+    let unrefined_model = belt_model(rig, unrefined);
+    let (sigs_u, _) = screen(&unrefined_model, signals, base_effect.map(|(e, _)| e.name()));
     let mut order: Vec<usize> =
         (0..sigs.len()).filter(|&k| sigs[k].1.z > if misfit { 0.0 } else { Z_SCREEN }).collect();
-    order.sort_by(|&a, &b| sigs[b].1.z.total_cmp(&sigs[a].1.z));
     // A base model off its noise floor has a residual dominated by what it lacks, and
-    // the z-scores (which take the residual for white noise) no longer rank the
-    // signatures: then every signature present is fitted.
+    // the z-scores on it (which take the residual for white noise) no longer rank the
+    // signatures: then every signature present is a candidate, strongest on either
+    // base first, and the search ends at the first that explains the recording.
+    let strength = |k: usize| if misfit { sigs[k].1.z.max(sigs_u[k].1.z) } else { sigs[k].1.z };
+    order.sort_by(|&a, &b| strength(b).total_cmp(&strength(a)));
     if !misfit {
         order.truncate(MAX_FITTED);
     }
     let mut best: Option<(usize, f64, Vec<f64>)> = None;
     if !order.is_empty() && base_effect.is_none() {
-        let (segs, _) = refine::fittable_segments(signals, identified);
+        let (segs, _) = refine::fittable_segments(signals, free);
         let (train, test): (Vec<_>, Vec<_>) = segs.into_iter().partition(|s| s.position < 2.0 / 3.0);
         if train.is_empty() || test.is_empty() {
             return Ok((
@@ -213,8 +228,7 @@ fn round(
         let data_start = fit::start(&all_observations(signals, rig), base);
         let none = Family { rig, effect: None };
         let build0 = |t: &[f64]| none.build(t);
-        let b =
-            refine::fit_output_error(&train, space(None, dt, base, identified, &[], &build0), settings, 10)?;
+        let b = refine::fit_output_error(&train, space(None, dt, base, free, &[], &build0), settings, 10)?;
         let n_train = 2.0 * b.samples as f64;
         let test_samples: usize = test.iter().map(|s| s.x.len()).sum();
         let held_b = refine::segments_cost(&build0(&b.theta), &test, settings);
@@ -229,37 +243,48 @@ fn round(
             let e = lib[*li].as_ref();
             let fam = Family { rig, effect: Some(e) };
             let build = |t: &[f64]| fam.build(t);
-            // Starts: the base fit with the effect's starts on top, and the equation-error
-            // fit of base and effect together from the data's own start (the base fit
-            // alone may have absorbed the effect into its branches). The start the
-            // training data like best, then the fit from there.
-            let mut starts: Vec<Vec<f64>> = e
-                .starts(sig)
-                .into_iter()
-                .map(|st| b.theta[..9].iter().cloned().chain(st).collect())
-                .collect();
+            // Starts: the effect's starts on the base its signature is stronger on (the
+            // refinement may have absorbed the effect into the branches, a static value
+            // raised by a spike at zero speed, where the equation-error fit had not),
+            // each read from that base's residuals, and the equation-error fit of base
+            // and effect together from the data's own start. The start the training
+            // data like best, then the fit from there.
+            let (on, sig) =
+                if sigs_u[k].1.z > sig.z { (&unrefined[..], &sigs_u[k].1) } else { (&b.theta[..9], sig) };
+            let mut starts: Vec<Vec<f64>> =
+                e.starts(sig).into_iter().map(|st| on.iter().cloned().chain(st).collect()).collect();
             let mut law_base: Params = b.theta[..9].try_into().expect("nine");
-            for i in (0..9).filter(|&i| identified[i]) {
+            for i in (0..9).filter(|&i| free[i]) {
                 law_base[i] = data_start[i];
             }
-            starts.push(law::fit_law(
-                &space(Some(e), dt, &law_base, identified, &sig.start, &build),
-                signals,
-                100,
-            ));
-            let start = starts
+            starts.push(law::fit_law(&space(Some(e), dt, &law_base, free, &sig.start, &build), signals, 100));
+            let mut ranked: Vec<(f64, Vec<f64>)> = starts
                 .into_iter()
                 .map(|theta| (refine::segments_cost(&build(&theta), &train, settings), theta))
-                .min_by(|a, b| a.0.total_cmp(&b.0))
-                .map(|(_, theta)| theta)
-                .expect("at least one start");
-            let start_base: Params = start[..9].try_into().expect("nine");
-            let c = refine::fit_output_error(
-                &train,
-                space(Some(e), dt, &start_base, identified, &start[9..], &build),
-                settings,
-                15,
-            )?;
+                .collect();
+            ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let fit_from = |start: &[f64], iters: u64| {
+                let start_base: Params = start[..9].try_into().expect("nine");
+                refine::fit_output_error(
+                    &train,
+                    space(Some(e), dt, &start_base, free, &start[9..], &build),
+                    settings,
+                    iters,
+                )
+            };
+            let mut c = fit_from(&ranked[0].1, 15)?;
+            // A candidate that explains more than half of the base model's cost above the
+            // noise floor leads, and is fitted on until it stops improving: a leader
+            // left short of its optimum would be scored, and refitted, from the wrong
+            // place, and only one at the noise floor ends the search (below).
+            if !at_noise_floor(c.cost_per_sample, c.samples)
+                && c.cost_per_sample - 1.0 < 0.5 * (b.cost_per_sample - 1.0)
+            {
+                let more = fit_from(&c.theta, 40)?;
+                if more.ssr < c.ssr {
+                    c = more;
+                }
+            }
             let extra = e.params().len() as f64 - e.replaces().len() as f64;
             let dbic = (c.ssr - b.ssr) + extra * n_train.ln();
             let held_c = refine::segments_cost(&build(&c.theta), &test, settings);
@@ -278,6 +303,11 @@ fn round(
             cand.score = -dbic;
             if dbic < -BIC_MARGIN && gain > margin && best.as_ref().is_none_or(|(_, s, _)| -dbic > *s) {
                 best = Some((k, -dbic, c.theta.clone()));
+                // An effect that explains the recording down to its noise leaves no
+                // other one anything to explain: the rest are not fitted.
+                if at_noise_floor(c.cost_per_sample, c.samples) {
+                    break;
+                }
             }
         }
     }
@@ -298,6 +328,7 @@ pub fn diagnose(
     rig: &BeltRig,
     signals: &[Signals],
     base: &Params,
+    unrefined: &Params,
     identified: &[bool; 9],
     fit: Option<(f64, usize)>,
     settings: &Settings,
@@ -306,10 +337,17 @@ pub fn diagnose(
     // The base parameters the candidate fits move: those identified, and every one of a
     // branch the cycles exercise, mu0 included. At a base optimum that has absorbed an
     // effect (a constant at its bound) few are "identified", yet the augmented model
-    // must be free to move them all back.
-    let moved = refine::free_parameters(signals, identified);
-    let identified: &[bool; 9] = &std::array::from_fn(|i| identified[i] || i == 8 || moved.contains(&i));
-    let (first, chosen) = round(rig, signals, None, base, identified, fit, settings)?;
+    // must be free to move them all back. Except a velocity constant (vmax_p, t1, t2)
+    // below the stick threshold: it shapes its branch only within the speeds that count
+    // as stuck, no slip sample can move it, and it is held where the refinement left it.
+    let [pos, neg] = refine::branch_support(signals, identified);
+    let threshold = signals.iter().map(|s| s.info.stick_threshold).fold(f64::INFINITY, f64::min);
+    let free: &[bool; 9] = &std::array::from_fn(|i| {
+        let exercised = i == 8 || (i < 3 && pos) || ((3..8).contains(&i) && neg);
+        let unresolved = [2, 6, 7].contains(&i) && base[i] < threshold;
+        identified[i] || (exercised && !unresolved)
+    });
+    let (first, chosen) = round(rig, signals, None, base, unrefined, free, fit, settings)?;
     let mut rounds = vec![first];
     let Some((li, theta_train)) = chosen else {
         return Ok(Diagnosis { rounds, selected: None, augmented: None });
@@ -317,22 +355,67 @@ pub fn diagnose(
     let e = lib[li].as_ref();
     let fam = Family { rig, effect: Some(e) };
     let build = |t: &[f64]| fam.build(t);
-    let (segs, _) = refine::fittable_segments(signals, identified);
+    let (segs, _) = refine::fittable_segments(signals, free);
     let start_base: Params = theta_train[..9].try_into().expect("nine");
     let aug = refine::fit_output_error(
         &segs,
-        space(Some(e), signals[0].dt, &start_base, identified, &theta_train[9..], &build),
+        space(Some(e), signals[0].dt, &start_base, free, &theta_train[9..], &build),
         settings,
         8,
     )?;
     let model = build(&aug.theta);
     let aug_base: Params = aug.theta[..9].try_into().expect("nine");
     // The second round: what the augmented model still leaves.
-    let (second, _) = round(rig, signals, Some((e, &aug.theta[9..])), &aug_base, identified, None, settings)?;
+    let (second, _) =
+        round(rig, signals, Some((e, &aug.theta[9..])), &aug_base, unrefined, free, None, settings)?;
     rounds.push(second);
     Ok(Diagnosis {
         rounds,
         selected: Some(e.name().into()),
         augmented: Some(Augmented { effect: e.name().into(), model, fit: aug, base: aug_base }),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{read_model, Model};
+    use std::path::Path;
+
+    /// From the true base with the dwell gain at a third of the truth, the output-error
+    /// fit of base and dwell_time reaches the noise floor and the true gain and time
+    /// constant. Before each segment's state was also re-solved from its own start, the
+    /// trial models on the way had moved some segments onto another cycle, and the fit
+    /// ended at the true values with a cost of 1270 per sample.
+    #[test]
+    fn dwell_fit_from_near_the_truth_reaches_the_noise_floor() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let rig = crate::io::rig::read_rig(&root.join("fixtures/models/si_rig.toml")).unwrap();
+        let rec = root.join("fixtures/models/effect_dwell_time_noisy.csv");
+        let signals = crate::identify::load_signals(&[rec], &rig, &mut |_| {}).unwrap();
+        let Model::Belt(truth) =
+            read_model(&root.join("fixtures/models/effect_dwell_time.toml")).unwrap().model
+        else {
+            panic!("a belt model")
+        };
+        let (f, p, n) = (&truth.friction, &truth.friction.t_plus, &truth.friction.t_minus);
+        let base: Params = [p.ts_p, p.tmin_p, p.vmax_p, n.tinf_n, n.a1, n.a2, n.t1, n.t2, f.mu0];
+        let lib = library();
+        let e = lib.iter().find(|e| e.name() == "dwell_time").unwrap().as_ref();
+        let fam = Family { rig: &rig.rig, effect: Some(e) };
+        let build = |t: &[f64]| fam.build(t);
+        let free = [false, false, false, true, true, true, true, true, true];
+        let (segs, _) = refine::fittable_segments(&signals, &free);
+        let settings = crate::identify::sim_settings();
+        let fit = refine::fit_output_error(
+            &segs,
+            space(Some(e), signals[0].dt, &base, &free, &[0.1, 0.05], &build),
+            &settings,
+            60,
+        )
+        .unwrap();
+        assert!(at_noise_floor(fit.cost_per_sample, fit.samples), "cost {}", fit.cost_per_sample);
+        let (g, tau) = (fit.theta[9], fit.theta[10]);
+        assert!((g / 0.3 - 1.0).abs() < 0.05 && (tau / 0.05 - 1.0).abs() < 0.05, "g {g}, tau {tau}");
+    }
 }

@@ -147,19 +147,26 @@ pub fn residuals(model: &BeltModel, signals: &[Signals]) -> Residuals {
                 s: sdist[i],
             });
         }
+        // Breakaways: the force held when the stuck motion ended against the model's
+        // static limit then (both from the raw displacements, see identify::stick).
+        for b in &sig.breakaways {
+            let i = b.sample;
+            let stat = model.branch(b.sign, 0.0) * fade(sdist[i]) * dwell(b.stuck_for);
+            let r = b.f_req - (-b.sign * (stat + mu0 * b.dn).max(0.0));
+            b2 += r * r;
+            nb += 1;
+            out.breakaways.push(Breakaway {
+                t: t_off + b.t,
+                ts: b.stuck_for,
+                sign: b.sign,
+                resid: r,
+                static_value: stat,
+            });
+        }
         for (idx, &(s, e2)) in sig.sticks.iter().enumerate() {
-            let i = e2 - 1;
             if s == 0 || e2 + 1 >= n {
                 continue;
             }
-            let sign = sig.v_rel[(e2 + sig.info.window / 2).min(n - 1)].signum();
-            let ts = (e2 - s) as f64 * dt;
-            let stat = model.branch(sign, 0.0) * fade(sdist[i]) * dwell(ts);
-            let dn = rig.k3 * sig.y[i] + rig.c2 * sig.w[i];
-            let r = sig.f[i] - (-sign * (stat + mu0 * dn).max(0.0));
-            b2 += r * r;
-            nb += 1;
-            out.breakaways.push(Breakaway { t: t_off + sig.t[i], ts, sign, resid: r, static_value: stat });
             // The stick phase against the model's belt, away from its smeared ends.
             let trim = sig.info.segmentation_window / 2 + 1;
             if e2 > s + 2 * trim + 4 {

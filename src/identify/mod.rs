@@ -11,6 +11,7 @@ pub mod lm;
 pub mod reconstruct;
 pub mod refine;
 pub mod score;
+pub mod stick;
 pub mod validate;
 
 use crate::error::{Error, InputError, Result};
@@ -108,7 +109,7 @@ pub fn observations(sig: &Signals, rig: &crate::model::BeltRig, offset: usize) -
             phase: phase(i),
         })
         .collect();
-    obs.extend(sig.breakaways().into_iter().map(|(i, sign)| Obs {
+    obs.extend(sig.stick_ends().into_iter().map(|(i, sign)| Obs {
         u: 0.0,
         sign,
         dn: sig.dn(rig, i),
@@ -303,8 +304,15 @@ pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identi
     if opts.diagnose && opts.stage == Stage::OutputError {
         progress("diagnosing the residual");
         let misfit = refined.as_ref().map(|r| (r.cost_per_sample, r.samples));
-        let d =
-            crate::diagnose::diagnose(&rig.rig, &signals, &last.params, &last.identified, misfit, &settings)?;
+        let d = crate::diagnose::diagnose(
+            &rig.rig,
+            &signals,
+            &last.params,
+            &start.params,
+            &last.identified,
+            misfit,
+            &settings,
+        )?;
         if let Some(a) = &d.augmented {
             for s in &signals {
                 augmented_validations.push(validate::validate(&a.model, s, &settings));

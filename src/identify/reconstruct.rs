@@ -40,6 +40,8 @@ pub struct Signals {
     /// `dwell_time` depend on.
     pub s_dist: Vec<f64>,
     pub stuck_from: Vec<Option<usize>>,
+    /// Every breakaway located on the raw displacements ([`super::stick`]).
+    pub breakaways: Vec<super::stick::Breakaway>,
     /// Largest |x| and |y| of the filtered signals: the scales of their errors.
     pub x_scale: f64,
     pub y_scale: f64,
@@ -174,7 +176,7 @@ pub fn reconstruct(rec: &Recording, rig: &RigFile) -> Result<Signals> {
     }
     // The low-pass spreads a transition over about a quarter period of its cutoff.
     let guard = half + (fs / (4.0 * cutoff)).ceil() as usize;
-    Ok(Signals {
+    let mut sig = Signals {
         name: rec.name.clone(),
         file: rec.file.clone(),
         dt: rec.dt,
@@ -193,6 +195,7 @@ pub fn reconstruct(rec: &Recording, rig: &RigFile) -> Result<Signals> {
         v_seg_rel: seg_rel,
         s_dist,
         stuck_from,
+        breakaways: Vec::new(),
         x_scale,
         y_scale,
         sticks,
@@ -209,7 +212,9 @@ pub fn reconstruct(rec: &Recording, rig: &RigFile) -> Result<Signals> {
             segmentation_window: seg_window,
             guard,
         },
-    })
+    };
+    sig.breakaways = super::stick::breakaways(&sig);
+    Ok(sig)
 }
 
 /// The shortest odd window (at least 5, at most 201) whose quadratic Savitzky-Golay
@@ -287,9 +292,10 @@ impl Signals {
             .collect()
     }
 
-    /// Breakaways: the last sample of each stick phase that a slip follows, with the
-    /// direction of that slip.
-    pub fn breakaways(&self) -> Vec<(usize, f64)> {
+    /// The last sample of each stick phase that a slip follows, with the direction of
+    /// that slip: where the equation-error fit reads a static value from the low-passed
+    /// force (the diagnosis reads breakaways from the positions, `breakaways`).
+    pub fn stick_ends(&self) -> Vec<(usize, f64)> {
         let n = self.f.len();
         self.sticks
             .iter()

@@ -20,6 +20,7 @@ use super::belt_model;
 use super::fit::{Fit, Params};
 use super::lm::LevenbergMarquardt;
 use super::reconstruct::Signals;
+use super::stick::{restick, stuck_state};
 use crate::error::Result;
 use crate::model::{BeltModel, BeltRig, Initial};
 use crate::sim::{self, BeltRun, Settings};
@@ -99,112 +100,6 @@ impl Segment {
     }
 }
 
-/// The state (x, y, w) at sample `a` of a block stuck to the belt, from the measured x
-/// and y of `a`'s stick phase up to sample `b` (its smeared ends left out) by linear
-/// least squares; `None` when `a` is not in a stick phase or it has too few samples.
-///
-/// In stick `v = v_b`, so x is a line of known slope, and the angle body is a linear
-/// oscillator driven by it (MODEL.md §1, the angle-body equation with `v = v_b`). With the
-/// state (y, w, x, 1) the stuck motion is `exp(A t)` times its initial value, so every
-/// measured x and y of the stick phase is linear in (x, y, w) at `a`, each weighted by its
-/// sensor noise. The zero-phase low-pass rings near every breakaway and re-stick (by
-/// tenths of a millimetre in a stick phase a cycle of the angle body long), and a start
-/// read from it can lie on the wrong side of a breakaway the angle body's swing only just
-/// reaches: the simulated block then stays stuck, and no local step of the initial state
-/// finds the breakaway again. This estimate is at the noise.
-fn stuck_state(s: &Signals, a: usize, b: usize) -> Option<[f64; 3]> {
-    use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
-    let &(p, e0) = s.sticks.iter().find(|&&(p, q)| p <= a && a < q)?;
-    // The detected ends of a stick phase are smeared over the segmentation window.
-    let trim = s.info.segmentation_window / 2 + 1;
-    let (lo, hi) = ((p + trim).min(a), b.min(e0.saturating_sub(trim)));
-    if hi < lo + 10 {
-        return None;
-    }
-    let rig = &s.rig;
-    let big_m = rig.big_m();
-    let (sx, sy) = (s.info.sigma_x.max(f64::MIN_POSITIVE), s.info.sigma_y.max(f64::MIN_POSITIVE));
-    // d/dt (y, w, x, 1) = A (y, w, x, 1) while stuck.
-    #[rustfmt::skip]
-    let a_mat = Matrix4::new(
-        0.0, 1.0, 0.0, 0.0,
-        -(rig.k2 + rig.k3) / big_m, -(rig.c1 + rig.c2) / big_m, rig.k2 / big_m, rig.c1 * s.v_b / big_m,
-        0.0, 0.0, 0.0, s.v_b,
-        0.0, 0.0, 0.0, 0.0,
-    );
-    let step = (a_mat * s.dt).exp();
-    let (mut normal, mut rhs) = (Matrix3::zeros(), Vector3::zeros());
-    let mut add = |row: Vector3<f64>, value: f64, sigma: f64| {
-        normal += row * row.transpose() / (sigma * sigma);
-        rhs += row * value / (sigma * sigma);
-    };
-    // The propagator from sample lo; the unknowns are (x, y, w) there.
-    let mut phi = Matrix4::identity();
-    let mut to_a = phi;
-    for i in lo..=hi.max(a) {
-        if i == a {
-            to_a = phi;
-        }
-        if i <= hi {
-            add(Vector3::new(phi[(2, 2)], phi[(2, 0)], phi[(2, 1)]), s.x_meas[i] - phi[(2, 3)], sx);
-            add(Vector3::new(phi[(0, 2)], phi[(0, 0)], phi[(0, 1)]), s.y_meas[i] - phi[(0, 3)], sy);
-        }
-        phi = step * phi;
-    }
-    let sol = normal.try_inverse()? * rhs;
-    let at_a = to_a * Vector4::new(sol[1], sol[2], sol[0], 1.0);
-    at_a.iter().all(|v| v.is_finite()).then(|| [at_a[2], at_a[0], at_a[1]])
-}
-
-/// When the block re-stuck before sample `a` (stuck since about sample `from`, where
-/// the segmentation put it), given its displacement `x_a` at `a` in stick.
-///
-/// While stuck, x follows the line `x_a + v_b (t - t_a)` back to the re-stick; before it
-/// the block slipped and joined the belt speed with a finite relative acceleration (v
-/// is continuous, its derivative jumps), so the measured x leaves the line as
-/// `alpha (t - t_s)^2 + beta (t - t_s)^3`. The re-stick `t_s` is the change point that
-/// fits best (least squares in alpha and beta for each t_s on a grid a tenth of a sample
-/// apart, over a segmentation window either side of `from`). The segmentation's own
-/// stick start lags it by a few milliseconds (its derivative window smears the approach),
-/// which `dwell_time` would turn into a bias of its time constant. `None` when the
-/// recording starts stuck or the best change point is at the edge of the search.
-fn restick(s: &Signals, from: usize, a: usize, x_a: f64) -> Option<f64> {
-    let w = s.info.segmentation_window;
-    if from < w + 4 || a <= from {
-        return None;
-    }
-    let (lo, hi) = (from - w, (from + w).min(a));
-    let d: Vec<(f64, f64)> =
-        (lo..=a).map(|i| (s.t[i], s.x_meas[i] - x_a - s.v_b * (s.t[i] - s.t[a]))).collect();
-    let ssr = |ts: f64| {
-        // Least squares of d on (t - ts)^2 and (t - ts)^3 over the samples before ts;
-        // those after it are stuck and leave d itself.
-        let (mut m, mut r, mut tail) = ([[0.0; 2]; 2], [0.0; 2], 0.0);
-        for &(t, di) in &d {
-            if t < ts {
-                let q = [(t - ts).powi(2), (t - ts).powi(3)];
-                for j in 0..2 {
-                    r[j] += q[j] * di;
-                    for k in 0..2 {
-                        m[j][k] += q[j] * q[k];
-                    }
-                }
-            }
-            tail += di * di;
-        }
-        let det = m[0][0] * m[1][1] - m[0][1] * m[1][0];
-        if det <= 0.0 {
-            return tail;
-        }
-        let c = [(m[1][1] * r[0] - m[0][1] * r[1]) / det, (m[0][0] * r[1] - m[1][0] * r[0]) / det];
-        tail - c[0] * r[0] - c[1] * r[1]
-    };
-    let steps = 10 * (hi - lo);
-    let (k, _) =
-        (0..=steps).map(|k| (k, ssr(s.t[lo] + k as f64 * s.dt / 10.0))).min_by(|p, q| p.1.total_cmp(&q.1))?;
-    (k > 0 && k < steps).then(|| s.t[lo] + k as f64 * s.dt / 10.0)
-}
-
 pub(crate) fn segments(signals: &[Signals]) -> Vec<Segment> {
     let mut out = Vec::new();
     for s in signals {
@@ -227,7 +122,7 @@ pub(crate) fn segments(signals: &[Signals]) -> Vec<Segment> {
 /// estimated from data before the part it predicts.
 pub fn estimate_state(model: &BeltModel, sig: &Signals, a: usize, b: usize, settings: &Settings) -> [f64; 3] {
     let seg = Segment::new(sig, a, b.max(a + 4).min(sig.t.len() - 1));
-    solve_nuisance(model, &seg, seg.start, settings)
+    solve_nuisance(model, &seg, seg.start, settings).0
 }
 
 /// Residuals of one segment, scaled by the sensor noise; a simulation that fails gives
@@ -326,13 +221,35 @@ impl Jacobian for Nuisance<'_> {
     }
 }
 
-fn solve_nuisance(model: &BeltModel, seg: &Segment, from: [f64; 3], settings: &Settings) -> [f64; 3] {
+/// One segment's nuisance optimum from `from`, and its sum of squared residuals.
+fn solve_nuisance(model: &BeltModel, seg: &Segment, from: [f64; 3], settings: &Settings) -> ([f64; 3], f64) {
     let problem = Nuisance { model, seg, settings };
     let p0 = DVector::from_vec(from.to_vec());
     let solver = LevenbergMarquardt::new().with_ftol(1e-10).expect("valid");
     match Executor::new(problem, solver).configure(|s| s.param(p0).max_iters(30)).run() {
-        Ok(res) => res.state.get_best_param().map(|p| [p[0], p[1], p[2]]).unwrap_or(from),
-        Err(_) => from,
+        Ok(res) => match res.state.get_best_param() {
+            Some(p) => ([p[0], p[1], p[2]], 2.0 * res.state.get_best_cost()),
+            None => (from, f64::INFINITY),
+        },
+        Err(_) => (from, f64::INFINITY),
+    }
+}
+
+/// The nuisance optimum from the latest one, `last`; when that leaves the segment off
+/// its noise floor (a cost per sample above 4, twice the noise in rms), also from the
+/// segment's own start, and the better of the two. A trial model far from the data can
+/// move a segment's state onto another cycle (a breakaway one period later), and a
+/// local solve from there stays on it after the parameters have come back.
+fn nuisance_from(model: &BeltModel, seg: &Segment, last: [f64; 3], settings: &Settings) -> [f64; 3] {
+    let (n, ssr) = solve_nuisance(model, seg, last, settings);
+    if last == seg.start || ssr <= 4.0 * 2.0 * seg.x.len() as f64 {
+        return n;
+    }
+    let (fresh, ssr_fresh) = solve_nuisance(model, seg, seg.start, settings);
+    if ssr_fresh < ssr {
+        fresh
+    } else {
+        n
     }
 }
 
@@ -423,7 +340,7 @@ impl Outer<'_> {
             .segs
             .par_iter()
             .zip(starts.par_iter())
-            .map(|(s, n)| solve_nuisance(&model, s, *n, &self.settings))
+            .map(|(s, n)| nuisance_from(&model, s, *n, &self.settings))
             .collect();
         (model, opt)
     }
@@ -553,13 +470,7 @@ pub(crate) fn fit_output_error(
 /// Cost per scored sample of a model on segments, each segment's initial state solved.
 pub(crate) fn segments_cost(model: &BeltModel, segs: &[Segment], settings: &Settings) -> f64 {
     let samples: usize = segs.iter().map(|s| s.x.len()).sum();
-    let total: f64 = segs
-        .par_iter()
-        .map(|s| {
-            let n = solve_nuisance(model, s, s.start, settings);
-            residuals(model, s, &n, settings).iter().map(|r| r * r).sum::<f64>()
-        })
-        .sum();
+    let total: f64 = segs.par_iter().map(|s| solve_nuisance(model, s, s.start, settings).1).sum();
     total / (2.0 * samples.max(1) as f64)
 }
 

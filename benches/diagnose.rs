@@ -1,0 +1,57 @@
+//! The diagnosis's cost against identify without it, on the same recording, in one run:
+//! `cargo bench --bench diagnose`.
+//!
+//! Each recording of fixtures/models (the control and one per effect) is identified
+//! twice, with `--no-diagnose` and with the diagnosis, each timed over FRICTIONID_BENCH_REPS
+//! runs (default 1), shortest kept. Prints a markdown table: the two times, their ratio
+//! (issue 4 asks for at most 3), and what the diagnosis selected.
+
+use frictionid::identify::{identify, Options, Stage};
+use std::path::Path;
+use std::time::Instant;
+
+fn main() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let reps: usize = std::env::var("FRICTIONID_BENCH_REPS").ok().and_then(|v| v.parse().ok()).unwrap_or(1);
+    let fixtures = [
+        "si_pos_noisy.csv",
+        "effect_stribeck_noisy.csv",
+        "effect_dwell_time_noisy.csv",
+        "effect_frictional_memory_noisy.csv",
+        "effect_fade_noisy.csv",
+        "effect_belt_speed_ripple_noisy.csv",
+        "effect_pivot_friction_noisy.csv",
+    ];
+    println!("| recording | identify [s] | with diagnosis [s] | ratio | selected |");
+    println!("|---|---|---|---|---|");
+    let mut worst: f64 = 0.0;
+    for f in fixtures {
+        let run = |diagnose: bool| {
+            let opts = Options {
+                recordings: vec![root.join("fixtures/models").join(f)],
+                rig: root.join("fixtures/models/si_rig.toml"),
+                stage: Stage::OutputError,
+                diagnose,
+            };
+            let mut best = f64::INFINITY;
+            let mut selected = None;
+            for _ in 0..reps {
+                let t = Instant::now();
+                let id = identify(&opts, &mut |_| {}).expect("identify runs on the fixtures");
+                best = best.min(t.elapsed().as_secs_f64());
+                selected = id.diagnosis.and_then(|d| d.selected);
+            }
+            (best, selected)
+        };
+        let (plain, _) = run(false);
+        let (full, selected) = run(true);
+        worst = worst.max(full / plain);
+        println!(
+            "| `{}` | {plain:.2} | {full:.2} | {:.2} | {} |",
+            f.trim_end_matches("_noisy.csv"),
+            full / plain,
+            selected.as_deref().unwrap_or("none")
+        );
+    }
+    println!("\nWorst ratio {worst:.2} ({reps} run(s) each, shortest kept).");
+}
