@@ -197,8 +197,11 @@ fn round(
     let misfit = misfit.is_some_and(|(cost, n)| !at_noise_floor(cost, n));
     // The same signatures on the refinement's start, the equation-error fit: a base
     // that may have absorbed an effect differently (or not at all).
-    let unrefined_model = belt_model(rig, unrefined);
-    let (sigs_u, _) = screen(&unrefined_model, signals, base_effect.map(|(e, _)| e.name()));
+    // (Only where candidates are fitted: the second round fits none.)
+    let (sigs_u, _) = match base_effect {
+        None => screen(&belt_model(rig, unrefined), signals, None),
+        Some(_) => (sigs.clone(), res.clone()),
+    };
     let mut order: Vec<usize> =
         (0..sigs.len()).filter(|&k| sigs[k].1.z > if misfit { 0.0 } else { Z_SCREEN }).collect();
     // A base model off its noise floor has a residual dominated by what it lacks, and
@@ -273,21 +276,24 @@ fn round(
                 )
             };
             let mut c = fit_from(&ranked[0].1, 15)?;
+            let mut held_c = refine::segments_cost(&build(&c.theta), &test, settings);
             // A candidate that explains more than half of the base model's cost above the
-            // noise floor leads, and is fitted on until it stops improving: a leader
-            // left short of its optimum would be scored, and refitted, from the wrong
-            // place, and only one at the noise floor ends the search (below).
+            // noise floor leads, and unless it already predicts the held-out part to the
+            // noise it is fitted on until it stops improving: a leader left short of its
+            // optimum would be scored, and refitted, from the wrong place, and only one
+            // at the noise floor ends the search (below).
             if !at_noise_floor(c.cost_per_sample, c.samples)
+                && !at_noise_floor(held_c, test_samples)
                 && c.cost_per_sample - 1.0 < 0.5 * (b.cost_per_sample - 1.0)
             {
                 let more = fit_from(&c.theta, 40)?;
                 if more.ssr < c.ssr {
                     c = more;
+                    held_c = refine::segments_cost(&build(&c.theta), &test, settings);
                 }
             }
             let extra = e.params().len() as f64 - e.replaces().len() as f64;
             let dbic = (c.ssr - b.ssr) + extra * n_train.ln();
-            let held_c = refine::segments_cost(&build(&c.theta), &test, settings);
             let gain = (held_b - held_c) / held_b;
             let cand = &mut candidates[k];
             cand.fitted = true;
@@ -303,9 +309,10 @@ fn round(
             cand.score = -dbic;
             if dbic < -BIC_MARGIN && gain > margin && best.as_ref().is_none_or(|(_, s, _)| -dbic > *s) {
                 best = Some((k, -dbic, c.theta.clone()));
-                // An effect that explains the recording down to its noise leaves no
-                // other one anything to explain: the rest are not fitted.
-                if at_noise_floor(c.cost_per_sample, c.samples) {
+                // An effect that explains the recording, or predicts its held-out part,
+                // down to the noise leaves no other one anything to explain: the rest
+                // are not fitted.
+                if at_noise_floor(c.cost_per_sample, c.samples) || at_noise_floor(held_c, test_samples) {
                     break;
                 }
             }

@@ -325,6 +325,10 @@ struct Outer<'a> {
     settings: Settings,
     /// The latest nuisance optimum of each segment, to start the next solve from.
     nuis: Mutex<Vec<[f64; 3]>>,
+    /// The last point the residuals were evaluated at and its nuisance optima: the
+    /// Jacobian that Levenberg-Marquardt asks for next is at that point, and its
+    /// nuisance is that one (no second solve, and residuals and Jacobian agree).
+    last: Mutex<Option<(DVector<f64>, Vec<[f64; 3]>)>>,
 }
 
 impl Outer<'_> {
@@ -351,6 +355,9 @@ impl Operator for Outer<'_> {
     type Output = DVector<f64>;
     fn apply(&self, z: &DVector<f64>) -> std::result::Result<DVector<f64>, ArgminError> {
         let (model, opt) = self.inner(z);
+        if let Ok(mut last) = self.last.lock() {
+            *last = Some((z.clone(), opt.clone()));
+        }
         let r: Vec<f64> = self
             .segs
             .par_iter()
@@ -365,7 +372,12 @@ impl Jacobian for Outer<'_> {
     type Param = DVector<f64>;
     type Jacobian = DMatrix<f64>;
     fn jacobian(&self, z: &DVector<f64>) -> std::result::Result<DMatrix<f64>, ArgminError> {
-        let (model, opt) = self.inner(z);
+        let cached =
+            self.last.lock().ok().and_then(|l| l.as_ref().filter(|(at, _)| at == z).map(|(_, o)| o.clone()));
+        let (model, opt) = match cached {
+            Some(opt) => (self.model(z), opt),
+            None => self.inner(z),
+        };
         if let Ok(mut c) = self.nuis.lock() {
             *c = opt.clone();
         }
@@ -435,6 +447,7 @@ pub(crate) fn fit_output_error(
         segs,
         settings: settings.clone(),
         nuis: Mutex::new(segs.iter().map(|s| s.start).collect()),
+        last: Mutex::new(None),
     };
     let res = Executor::new(outer, LevenbergMarquardt::new().with_ftol(1e-8).expect("valid"))
         .configure(|s| s.param(z0.clone()).max_iters(max_iters))
