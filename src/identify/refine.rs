@@ -328,8 +328,11 @@ struct Outer<'a> {
     /// The last point the residuals were evaluated at and its nuisance optima: the
     /// Jacobian that Levenberg-Marquardt asks for next is at that point, and its
     /// nuisance is that one (no second solve, and residuals and Jacobian agree).
-    last: Mutex<Option<(DVector<f64>, Vec<[f64; 3]>)>>,
+    last: Mutex<Option<(DVector<f64>, Nuisances)>>,
 }
+
+/// Each segment's initial (x, y, w).
+type Nuisances = Vec<[f64; 3]>;
 
 impl Outer<'_> {
     fn model(&self, z: &DVector<f64>) -> BeltModel {
