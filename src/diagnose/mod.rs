@@ -307,7 +307,15 @@ fn round(
             cand.heldout_gain = Some(gain);
             cand.heldout_margin = Some(margin);
             cand.score = -dbic;
-            if dbic < -BIC_MARGIN && gain > margin && best.as_ref().is_none_or(|(_, s, _)| -dbic > *s) {
+            // An effect whose fit ended at the end of a parameter's range (a time
+            // constant at the sampling interval) was stopped by the range, not by the
+            // data: it stands in for something else and is not selected.
+            let bounded = e.transforms(dt).iter().enumerate().any(|(j, t)| t.at_bound(c.theta[9 + j]));
+            if !bounded
+                && dbic < -BIC_MARGIN
+                && gain > margin
+                && best.as_ref().is_none_or(|(_, s, _)| -dbic > *s)
+            {
                 best = Some((k, -dbic, c.theta.clone()));
                 // An effect that explains the recording, or predicts its held-out part,
                 // down to the noise leaves no other one anything to explain: the rest
@@ -388,6 +396,17 @@ mod tests {
     use super::*;
     use crate::model::{read_model, Model};
     use std::path::Path;
+
+    /// A time constant at the sampling interval, or a fraction at 0, is at the end of
+    /// its range; the fixtures' values are not.
+    #[test]
+    fn parameters_at_the_end_of_their_range_are_told() {
+        let tau = Transform::Between(1e-3, 10.0);
+        assert!(tau.at_bound(1e-3) && tau.at_bound(1.000002e-3) && tau.at_bound(10.0));
+        assert!(!tau.at_bound(5e-3) && !tau.at_bound(0.05));
+        assert!(Transform::Logit.at_bound(1e-9) && !Transform::Logit.at_bound(0.2));
+        assert!(!Transform::Log.at_bound(1e-12));
+    }
 
     /// From the true base with the dwell gain at a third of the truth, the output-error
     /// fit of base and dwell_time reaches the noise floor and the true gain and time

@@ -28,10 +28,12 @@ pub struct SlipSample {
     pub s: f64,
 }
 
+/// A breakaway (located on the positions, `identify::stick::Breakaway`) against the
+/// model's static limit.
 #[derive(Clone, Copy, Debug)]
-pub struct Breakaway {
+pub struct BreakawayResidual {
     pub t: f64,
-    /// Length of the stick phase that ended [s].
+    /// How long the block had been stuck, from its re-stick [s].
     pub ts: f64,
     pub sign: f64,
     pub resid: f64,
@@ -43,7 +45,7 @@ pub struct Breakaway {
 #[derive(Clone, Debug, Default)]
 pub struct Residuals {
     pub slip: Vec<SlipSample>,
-    pub breakaways: Vec<Breakaway>,
+    pub breakaways: Vec<BreakawayResidual>,
     /// (w, angle-body equation residual [N]) samples.
     pub angle: Vec<(f64, f64)>,
     /// Stick-phase displacement against the model's belt, per phase with its mean
@@ -155,7 +157,7 @@ pub fn residuals(model: &BeltModel, signals: &[Signals]) -> Residuals {
             let r = b.f_req - (-b.sign * (stat + mu0 * b.dn).max(0.0));
             b2 += r * r;
             nb += 1;
-            out.breakaways.push(Breakaway {
+            out.breakaways.push(BreakawayResidual {
                 t: t_off + b.t,
                 ts: b.stuck_for,
                 sign: b.sign,

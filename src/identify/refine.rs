@@ -236,13 +236,18 @@ fn solve_nuisance(model: &BeltModel, seg: &Segment, from: [f64; 3], settings: &S
 }
 
 /// The nuisance optimum from the latest one, `last`; when that leaves the segment off
-/// its noise floor (a cost per sample above 4, twice the noise in rms), also from the
-/// segment's own start, and the better of the two. A trial model far from the data can
-/// move a segment's state onto another cycle (a breakaway one period later), and a
-/// local solve from there stays on it after the parameters have come back.
+/// its noise floor (a cost per sample above 4, twice the noise in rms) and the segment's
+/// own start is already better than it, the optimum from there. A trial model far from
+/// the data can move a segment's state onto another cycle (a breakaway one period
+/// later), and a local solve from there stays on it after the parameters have come
+/// back. (One simulation decides, so that a segment no start fits costs no second solve.)
 fn nuisance_from(model: &BeltModel, seg: &Segment, last: [f64; 3], settings: &Settings) -> [f64; 3] {
     let (n, ssr) = solve_nuisance(model, seg, last, settings);
     if last == seg.start || ssr <= 4.0 * 2.0 * seg.x.len() as f64 {
+        return n;
+    }
+    let at_start: f64 = residuals(model, seg, &seg.start, settings).iter().map(|r| r * r).sum();
+    if at_start >= ssr {
         return n;
     }
     let (fresh, ssr_fresh) = solve_nuisance(model, seg, seg.start, settings);
@@ -285,6 +290,16 @@ impl Transform {
             Transform::Between(lo, hi) => lo + (hi - lo) / (1.0 + (-z).exp()),
         }
     }
+    /// Whether `v` is at an end of its range: further out in the fitted coordinate than
+    /// a fraction 3e-7 of the range from an end (|z| > 15), where the fit was stopped by
+    /// the range, not by the data.
+    pub fn at_bound(self, v: f64) -> bool {
+        match self {
+            Transform::Logit | Transform::Between(..) => self.z(v).abs() > 15.0,
+            Transform::Log | Transform::Identity => false,
+        }
+    }
+
     /// d value / d z, to carry standard errors back.
     pub fn slope(self, v: f64) -> f64 {
         match self {
