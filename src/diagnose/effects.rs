@@ -161,10 +161,12 @@ impl Effect for DwellEffect {
             return Signature::none("too few breakaways", start);
         }
         // The force the breakaway overcame beyond the model's static limit, in the
-        // direction it slipped.
+        // direction it slipped: from the positions for the gain's start, from the
+        // low-passed force (whose smear grows with the drop) for the test.
         let y: Vec<f64> = b.iter().map(|b| -b.sign * b.resid).collect();
+        let y_lp: Vec<f64> = b.iter().map(|b| -b.sign * b.resid_lowpassed).collect();
         let x: Vec<f64> = b.iter().map(|b| b.ts.ln()).collect();
-        match regression_z(&y, &[x], 0) {
+        match regression_z(&y_lp, &[x], 0) {
             Some((c, _, z)) => {
                 // The gain start: the mean excess over the static value, as the factor
                 // at the median stick time; else (a base whose static values absorbed the

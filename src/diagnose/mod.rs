@@ -202,13 +202,13 @@ fn round(
         None => screen(&belt_model(rig, unrefined), signals, None),
         Some(_) => (sigs.clone(), res.clone()),
     };
-    let mut order: Vec<usize> =
-        (0..sigs.len()).filter(|&k| sigs[k].1.z > if misfit { 0.0 } else { Z_SCREEN }).collect();
     // A base model off its noise floor has a residual dominated by what it lacks, and
     // the z-scores on it (which take the residual for white noise) no longer rank the
-    // signatures: then every signature present is a candidate, strongest on either
-    // base first, and the search ends at the first that explains the recording.
+    // signatures: then every signature present on either base is a candidate, strongest
+    // first, and the search ends at the first that explains the recording.
     let strength = |k: usize| if misfit { sigs[k].1.z.max(sigs_u[k].1.z) } else { sigs[k].1.z };
+    let mut order: Vec<usize> =
+        (0..sigs.len()).filter(|&k| strength(k) > if misfit { 0.0 } else { Z_SCREEN }).collect();
     order.sort_by(|&a, &b| strength(b).total_cmp(&strength(a)));
     if !misfit {
         order.truncate(MAX_FITTED);

@@ -37,6 +37,10 @@ pub struct BreakawayResidual {
     pub ts: f64,
     pub sign: f64,
     pub resid: f64,
+    /// The same from the low-passed force at the detected stick end. Biased low by the
+    /// filter's smear of a friction drop, and so by more the larger the drop: a poor
+    /// measure of the force, a sensitive one of a static value above the kinetic one.
+    pub resid_lowpassed: f64,
     /// The static magnitude the model predicts (before `mu0 dN`).
     pub static_value: f64,
 }
@@ -155,6 +159,8 @@ pub fn residuals(model: &BeltModel, signals: &[Signals]) -> Residuals {
             let i = b.sample;
             let stat = model.branch(b.sign, 0.0) * fade(sdist[i]) * dwell(b.stuck_for);
             let r = b.f_req - (-b.sign * (stat + mu0 * b.dn).max(0.0));
+            let dn = rig.k3 * sig.y[i] + rig.c2 * sig.w[i];
+            let resid_lowpassed = sig.f[i] - (-b.sign * (stat + mu0 * dn).max(0.0));
             b2 += r * r;
             nb += 1;
             out.breakaways.push(BreakawayResidual {
@@ -162,6 +168,7 @@ pub fn residuals(model: &BeltModel, signals: &[Signals]) -> Residuals {
                 ts: b.stuck_for,
                 sign: b.sign,
                 resid: r,
+                resid_lowpassed,
                 static_value: stat,
             });
         }
