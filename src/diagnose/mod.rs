@@ -252,8 +252,11 @@ fn round(
             // each read from that base's residuals, and the equation-error fit of base
             // and effect together from the data's own start. The start the training
             // data like best, then the fit from there.
-            let (on, sig) =
-                if sigs_u[k].1.z > sig.z { (&unrefined[..], &sigs_u[k].1) } else { (&b.theta[..9], sig) };
+            let ((on, sig), (other, sig_other)) = if sigs_u[k].1.z > sig.z {
+                ((&unrefined[..], &sigs_u[k].1), (&b.theta[..9], sig))
+            } else {
+                ((&b.theta[..9], sig), (&unrefined[..], &sigs_u[k].1))
+            };
             let mut starts: Vec<Vec<f64>> =
                 e.starts(sig).into_iter().map(|st| on.iter().cloned().chain(st).collect()).collect();
             let mut law_base: Params = b.theta[..9].try_into().expect("nine");
@@ -277,6 +280,24 @@ fn round(
             };
             let mut c = fit_from(&ranked[0].1, 15)?;
             let mut held_c = refine::segments_cost(&build(&c.theta), &test, settings);
+            // A fit that ends above the base's own cost on training has stalled in a
+            // valley of the base it started on: it is tried again from the other base
+            // (with the starts read from that base's residuals), and the better stands.
+            if c.cost_per_sample > b.cost_per_sample {
+                let alt = e
+                    .starts(sig_other)
+                    .into_iter()
+                    .map(|st| other.iter().cloned().chain(st).collect::<Vec<f64>>())
+                    .map(|theta| (refine::segments_cost(&build(&theta), &train, settings), theta))
+                    .min_by(|a, b| a.0.total_cmp(&b.0));
+                if let Some((_, theta)) = alt {
+                    let again = fit_from(&theta, 15)?;
+                    if again.ssr < c.ssr {
+                        c = again;
+                        held_c = refine::segments_cost(&build(&c.theta), &test, settings);
+                    }
+                }
+            }
             // A candidate that explains more than half of the base model's cost above the
             // noise floor leads, and unless it already predicts the held-out part to the
             // noise it is fitted on until it stops improving: a leader left short of its
