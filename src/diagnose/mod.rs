@@ -257,17 +257,19 @@ fn round(
             } else {
                 ((&b.theta[..9], sig), (&unrefined[..], &sigs_u[k].1))
             };
-            let mut starts: Vec<Vec<f64>> =
-                e.starts(sig).into_iter().map(|st| on.iter().cloned().chain(st).collect()).collect();
+            // The effect's starts on a base, each with its cost on the training part.
+            let score = |theta: Vec<f64>| (refine::segments_cost(&build(&theta), &train, settings), theta);
+            let on_base = |p: &[f64], sig: &effects::Signature| -> Vec<(f64, Vec<f64>)> {
+                e.starts(sig).into_iter().map(|st| score(p.iter().cloned().chain(st).collect())).collect()
+            };
             let mut law_base: Params = b.theta[..9].try_into().expect("nine");
             for i in (0..9).filter(|&i| free[i]) {
                 law_base[i] = data_start[i];
             }
-            starts.push(law::fit_law(&space(Some(e), dt, &law_base, free, &sig.start, &build), signals, 100));
-            let mut ranked: Vec<(f64, Vec<f64>)> = starts
-                .into_iter()
-                .map(|theta| (refine::segments_cost(&build(&theta), &train, settings), theta))
-                .collect();
+            let law_start =
+                law::fit_law(&space(Some(e), dt, &law_base, free, &sig.start, &build), signals, 100);
+            let mut ranked = on_base(on, sig);
+            ranked.push(score(law_start));
             ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
             let fit_from = |start: &[f64], iters: u64| {
                 let start_base: Params = start[..9].try_into().expect("nine");
@@ -284,12 +286,7 @@ fn round(
             // valley of the base it started on: it is tried again from the other base
             // (with the starts read from that base's residuals), and the better stands.
             if c.cost_per_sample > b.cost_per_sample {
-                let alt = e
-                    .starts(sig_other)
-                    .into_iter()
-                    .map(|st| other.iter().cloned().chain(st).collect::<Vec<f64>>())
-                    .map(|theta| (refine::segments_cost(&build(&theta), &train, settings), theta))
-                    .min_by(|a, b| a.0.total_cmp(&b.0));
+                let alt = on_base(other, sig_other).into_iter().min_by(|a, b| a.0.total_cmp(&b.0));
                 if let Some((_, theta)) = alt {
                     let again = fit_from(&theta, 15)?;
                     if again.ssr < c.ssr {
