@@ -294,29 +294,50 @@ impl Effect for RippleEffect {
         let f_lo = 2.0 / r.duration;
         let f_hi = (0.1 / r.dt).min(50.0);
         let df = 0.25 / r.duration;
+        // One pass per frequency: each point's sine and cosine rotated on from the last
+        // frequency (an angle addition, exact to rounding over the grid), the phase
+        // means removed through the per-phase sums, e.g. sum (s - mean_p s)^2 =
+        // sum s^2 - sum_p S_p^2 / n_p.
+        let mut count = vec![0.0; nphase];
+        let mut dsum = vec![0.0; nphase];
+        for &(_, d, p) in pts {
+            count[p] += 1.0;
+            dsum[p] += d;
+        }
+        let dw = 2.0 * std::f64::consts::PI * df;
+        let mut rot: Vec<(f64, f64, f64, f64)> = pts
+            .iter()
+            .map(|&(t, _, _)| {
+                let (s, c) = (2.0 * std::f64::consts::PI * f_lo * t).sin_cos();
+                let (sr, cr) = (dw * t).sin_cos();
+                (s, c, sr, cr)
+            })
+            .collect();
+        let mut sums = vec![(0.0, 0.0); nphase];
         let mut best = (0.0, f_lo, 0.0, 0.0);
         let mut m = 0usize;
         let mut f = f_lo;
         while f <= f_hi {
             m += 1;
-            // Sine and cosine with each phase's mean removed (the offsets are free).
-            let w = 2.0 * std::f64::consts::PI * f;
-            let mut sums = vec![(0.0, 0.0, 0usize); nphase];
-            for &(t, _, p) in pts {
-                sums[p].0 += (w * t).sin();
-                sums[p].1 += (w * t).cos();
-                sums[p].2 += 1;
-            }
+            sums.iter_mut().for_each(|v| *v = (0.0, 0.0));
             let (mut ss, mut cc, mut sc, mut sy, mut cy) = (0.0, 0.0, 0.0, 0.0, 0.0);
-            for &(t, d, p) in pts {
-                let k = sums[p].2 as f64;
-                let s = (w * t).sin() - sums[p].0 / k;
-                let c = (w * t).cos() - sums[p].1 / k;
+            for (&(_, d, p), &(s, c, _, _)) in pts.iter().zip(&rot) {
+                sums[p].0 += s;
+                sums[p].1 += c;
                 ss += s * s;
                 cc += c * c;
                 sc += s * c;
                 sy += s * d;
                 cy += c * d;
+            }
+            for (p, &(sp, cp)) in sums.iter().enumerate() {
+                if count[p] > 0.0 {
+                    ss -= sp * sp / count[p];
+                    cc -= cp * cp / count[p];
+                    sc -= sp * cp / count[p];
+                    sy -= sp * dsum[p] / count[p];
+                    cy -= cp * dsum[p] / count[p];
+                }
             }
             let det = ss * cc - sc * sc;
             if det > 0.0 {
@@ -326,6 +347,10 @@ impl Effect for RippleEffect {
                 if power > best.0 {
                     best = (power, f, a, b);
                 }
+            }
+            for v in rot.iter_mut() {
+                let (s, c, sr, cr) = *v;
+                *v = (s * cr + c * sr, c * cr - s * sr, sr, cr);
             }
             f += df;
         }
@@ -372,5 +397,45 @@ impl Effect for PivotEffect {
             },
             None => Signature::none("too few samples", vec![1e-3]),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::diagnose::residuals::Residuals;
+
+    /// A ripple injected into stick-phase displacements (40 phases of 0.3 s over 20 s,
+    /// each with its own offset, noise at half the line's amplitude) is found at its
+    /// frequency, amplitude and phase.
+    #[test]
+    fn the_periodogram_finds_an_injected_line() {
+        let (amp, f, psi, sigma) = (2e-5, 3.1, 0.7, 1e-5);
+        let w = 2.0 * std::f64::consts::PI * f;
+        let mut r = Residuals { dt: 1e-3, duration: 20.0, sigma_x: sigma, ..Default::default() };
+        // A deterministic stand-in for noise: a sum of incommensurate sines, rms sigma.
+        let noise = |t: f64| sigma * ((1234.5 * t).sin() + (987.6 * t + 1.0).sin());
+        for p in 0..40 {
+            let t0 = 0.5 * p as f64;
+            let pts: Vec<(f64, f64)> = (0..300)
+                .map(|i| t0 + i as f64 * 1e-3)
+                .map(|t| (t, -amp * (w * t + psi).cos() + 0.3 + noise(t)))
+                .collect();
+            let mean = pts.iter().map(|q| q.1).sum::<f64>() / pts.len() as f64;
+            r.stick.extend(pts.into_iter().map(|(t, d)| (t, d - mean, p)));
+        }
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let crate::model::Model::Belt(model) =
+            crate::model::read_model(&root.join("fixtures/models/si_pos.toml")).unwrap().model
+        else {
+            panic!("a belt model")
+        };
+        let sig = RippleEffect.signature(&model, &r);
+        let (eps_w, f_found, psi_found) = (sig.start[0], sig.start[1], sig.start[2]);
+        assert!(sig.z > 10.0, "z {}", sig.z);
+        assert!((f_found - f).abs() <= 0.25 / 20.0, "f {f_found}");
+        assert!((eps_w / w / amp - 1.0).abs() < 0.05, "amplitude {}", eps_w / w);
+        let dpsi = (psi_found - psi).rem_euclid(2.0 * std::f64::consts::PI);
+        assert!(dpsi.min(2.0 * std::f64::consts::PI - dpsi) < 0.1, "psi {psi_found}");
     }
 }

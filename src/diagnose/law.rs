@@ -9,10 +9,10 @@
 //! output-error fit of base and effect does not find its way back. Fitted with the
 //! effect, the law gives both the base and the effect a start from the data.
 
-use super::residuals::residuals;
+use super::residuals::friction_residuals;
 use crate::identify::lm::LevenbergMarquardt;
 use crate::identify::reconstruct::Signals;
-use crate::identify::refine::{central, Space};
+use crate::identify::refine::{forward, Space};
 use argmin::core::{Error as ArgminError, Executor, Jacobian, Operator, State};
 use nalgebra::{DMatrix, DVector};
 
@@ -24,7 +24,7 @@ struct LawProblem<'a> {
 
 impl LawProblem<'_> {
     fn eval(&self, z: &DVector<f64>) -> Vec<f64> {
-        let r = residuals(&(self.space.build)(&self.space.params(z)), self.signals);
+        let r = friction_residuals(&(self.space.build)(&self.space.params(z)), self.signals);
         r.slip.iter().map(|s| s.resid).chain(r.breakaways.iter().map(|b| b.resid)).collect()
     }
 }
@@ -41,17 +41,18 @@ impl Jacobian for LawProblem<'_> {
     type Param = DVector<f64>;
     type Jacobian = DMatrix<f64>;
     fn jacobian(&self, z: &DVector<f64>) -> Result<DMatrix<f64>, ArgminError> {
-        let rows = self.eval(z).len();
         let k = z.len();
-        Ok(central(
+        // The law is evaluated to rounding (no integrator): forward differences with a
+        // step near the square root of the machine epsilon.
+        Ok(forward(
             k,
             |c, h| {
                 let mut zz = z.clone();
                 zz[c] += h;
                 self.eval(&zz)
             },
-            &vec![1e-6; k],
-            rows,
+            &vec![1e-7; k],
+            &self.eval(z),
         ))
     }
 }
@@ -61,10 +62,9 @@ impl Jacobian for LawProblem<'_> {
 pub fn fit_law(space: &Space, signals: &[Signals], max_iters: u64) -> Vec<f64> {
     let z0 = space.z0();
     let problem = LawProblem { space, signals };
-    match Executor::new(problem, LevenbergMarquardt::new())
-        .configure(|s| s.param(z0.clone()).max_iters(max_iters))
-        .run()
-    {
+    // A start for the output-error fit needs no more than six digits of the law's cost.
+    let solver = LevenbergMarquardt::new().with_ftol(1e-6).expect("valid");
+    match Executor::new(problem, solver).configure(|s| s.param(z0.clone()).max_iters(max_iters)).run() {
         Ok(res) => space.params(res.state.get_best_param().unwrap_or(&z0)),
         Err(_) => space.theta.clone(),
     }

@@ -268,9 +268,22 @@ fn round(
             }
             let law_start =
                 law::fit_law(&space(Some(e), dt, &law_base, free, &sig.start, &build), signals, 100);
-            let mut ranked = on_base(on, sig);
-            ranked.push(score(law_start));
-            ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
+            // A start with a free parameter at the end of its range (an amplitude the
+            // equation-error fit drove to zero) has no derivative there and cannot leave
+            // it: it is taken only where no other start is left.
+            let live = |theta: &[f64]| {
+                (0..9).all(|i| !free[i] || theta[i] > 1e-30)
+                    && e.transforms(dt).iter().enumerate().all(|(j, t)| !t.at_bound(theta[9 + j]))
+            };
+            let best_live = |mut starts: Vec<(f64, Vec<f64>)>| {
+                if starts.iter().any(|s| live(&s.1)) {
+                    starts.retain(|s| live(&s.1));
+                }
+                starts.into_iter().min_by(|a, b| a.0.total_cmp(&b.0)).map(|s| s.1)
+            };
+            let mut starts = on_base(on, sig);
+            starts.push(score(law_start));
+            let first = best_live(starts).expect("the law start at least");
             let fit_from = |start: &[f64], iters: u64| {
                 let start_base: Params = start[..9].try_into().expect("nine");
                 refine::fit_output_error(
@@ -280,14 +293,13 @@ fn round(
                     iters,
                 )
             };
-            let mut c = fit_from(&ranked[0].1, 15)?;
+            let mut c = fit_from(&first, 15)?;
             let mut held_c = refine::segments_cost(&build(&c.theta), &test, settings);
             // A fit that ends above the base's own cost on training has stalled in a
             // valley of the base it started on: it is tried again from the other base
             // (with the starts read from that base's residuals), and the better stands.
             if c.cost_per_sample > b.cost_per_sample {
-                let alt = on_base(other, sig_other).into_iter().min_by(|a, b| a.0.total_cmp(&b.0));
-                if let Some((_, theta)) = alt {
+                if let Some(theta) = best_live(on_base(other, sig_other)) {
                     let again = fit_from(&theta, 15)?;
                     if again.ssr < c.ssr {
                         c = again;

@@ -67,6 +67,17 @@ pub struct Residuals {
 
 /// Residuals of `model` on the recordings.
 pub fn residuals(model: &BeltModel, signals: &[Signals]) -> Residuals {
+    compute(model, signals, true)
+}
+
+/// Only the friction residuals (slip and breakaways), for a fit that evaluates them
+/// many times: the stick-phase and angle-body residuals do not depend on the friction
+/// law, and the angle body's second derivative is the costly part.
+pub fn friction_residuals(model: &BeltModel, signals: &[Signals]) -> Residuals {
+    compute(model, signals, false)
+}
+
+fn compute(model: &BeltModel, signals: &[Signals], motion: bool) -> Residuals {
     let mut out = Residuals::default();
     let rig = &model.rig;
     let mu0 = model.friction.mu0;
@@ -171,6 +182,9 @@ pub fn residuals(model: &BeltModel, signals: &[Signals]) -> Residuals {
                 resid_lowpassed,
                 static_value: stat,
             });
+        }
+        if !motion {
+            continue;
         }
         for (idx, &(s, e2)) in sig.sticks.iter().enumerate() {
             if s == 0 || e2 + 1 >= n {

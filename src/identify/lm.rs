@@ -57,6 +57,9 @@ pub struct LevenbergMarquardt {
     xtol: f64,
     /// Stop when the largest gradient component (scaled) falls below this.
     gtol: f64,
+    /// Stop when a step decreases the cost, or the linear model predicts it would, by no
+    /// more than this (absolute, in the cost's own units).
+    atol: f64,
     lambda: f64,
     nu: f64,
     converged: Option<&'static str>,
@@ -70,7 +73,15 @@ impl Default for LevenbergMarquardt {
 
 impl LevenbergMarquardt {
     pub fn new() -> Self {
-        LevenbergMarquardt { ftol: 1e-12, xtol: 1e-12, gtol: 1e-12, lambda: 1e-3, nu: 2.0, converged: None }
+        LevenbergMarquardt {
+            ftol: 1e-12,
+            xtol: 1e-12,
+            gtol: 1e-12,
+            atol: 0.0,
+            lambda: 1e-3,
+            nu: 2.0,
+            converged: None,
+        }
     }
     /// Relative cost decrease below which the fit has converged, in (0, 1).
     pub fn with_ftol(mut self, ftol: f64) -> Result<Self, Error> {
@@ -86,6 +97,16 @@ impl LevenbergMarquardt {
             return Err(Error::msg(format!("Levenberg-Marquardt: xtol must be in (0, 1), got {xtol}")));
         }
         self.xtol = xtol;
+        Ok(self)
+    }
+    /// Cost decrease below which the fit has converged, absolute, non-negative: for a
+    /// cost that is half a chi-square, a resolution in the statistic itself, where a
+    /// relative one would ask more of a large cost than its noise can tell.
+    pub fn with_atol(mut self, atol: f64) -> Result<Self, Error> {
+        if !(atol >= 0.0 && atol.is_finite()) {
+            return Err(Error::msg(format!("Levenberg-Marquardt: atol must be non-negative, got {atol}")));
+        }
+        self.atol = atol;
         Ok(self)
     }
     /// Initial damping, relative to the diagonal of J'J (Marquardt's scaling), positive.
@@ -154,16 +175,22 @@ where
                 self.converged = Some("step");
                 return Ok((state, None));
             }
+            // Predicted decrease of the linear model: h'(lambda D h - g) / 2. A step that
+            // cannot gain what the fit resolves is not worth a trial (and a damping that
+            // grows after refusals shrinks it, which bounds this loop).
+            let predicted = 0.5 * h.dot(&(h.component_mul(&diag) * self.lambda - &g));
+            if self.atol > 0.0 && predicted <= self.atol {
+                self.converged = Some("predicted");
+                return Ok((state, None));
+            }
             let p_new = &p + &h;
             let r_new = problem.apply(&p_new)?;
             let cost_new = half_sq(&r_new);
-            // Predicted decrease of the linear model: h'(lambda D h - g) / 2.
-            let predicted = 0.5 * h.dot(&(h.component_mul(&diag) * self.lambda - &g));
             let rho = if predicted > 0.0 { (cost - cost_new) / predicted } else { -1.0 };
             if cost_new.is_finite() && rho > 0.0 {
                 self.lambda *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
                 self.nu = 2.0;
-                if (cost - cost_new) <= self.ftol * cost {
+                if (cost - cost_new) <= self.ftol * cost || cost - cost_new <= self.atol {
                     self.converged = Some("cost");
                 }
                 return Ok((state.param(p_new).residuals(r_new).cost(cost_new), None));
@@ -217,6 +244,29 @@ mod tests {
             .unwrap();
         let p = res.state.best_param.unwrap();
         assert!((p[0] - 1.0).abs() < 1e-9 && (p[1] - 1.0).abs() < 1e-9, "{p}");
+    }
+
+    /// An absolute tolerance stops the fit once a step gains less than it: sooner than
+    /// the strict default, and still at the minimum to within what it resolves.
+    #[test]
+    fn an_absolute_tolerance_stops_at_its_resolution() {
+        let run = |lm: LevenbergMarquardt| {
+            Executor::new(Rosenbrock, lm)
+                .configure(|s| s.param(DVector::from_vec(vec![-1.2, 1.0])).max_iters(200))
+                .run()
+                .unwrap()
+        };
+        let strict = run(LevenbergMarquardt::new());
+        let loose = run(LevenbergMarquardt::new().with_atol(1e-6).unwrap());
+        assert!(
+            loose.state.get_iter() < strict.state.get_iter(),
+            "{} {}",
+            loose.state.get_iter(),
+            strict.state.get_iter()
+        );
+        // Near the minimum the cost falls quadratically: what is left is below the last gain.
+        assert!(loose.state.get_best_cost() < 1e-6, "{}", loose.state.get_best_cost());
+        assert!(LevenbergMarquardt::new().with_atol(-1.0).is_err());
     }
 
     #[test]

@@ -162,37 +162,68 @@ fn residuals(model: &BeltModel, seg: &Segment, nuis: &[f64; 3], settings: &Setti
     }
 }
 
-/// Central differences of the residuals against each of `k` coordinates.
-pub(crate) fn central(
+/// Forward differences of the residuals against each of `k` coordinates, from the
+/// residuals `at` the point itself: half the simulations of central differences, with
+/// the step chosen for them ([`fd_step`]).
+pub(crate) fn forward(
     k: usize,
     eval: impl Fn(usize, f64) -> Vec<f64>,
     steps: &[f64],
-    rows: usize,
+    at: &[f64],
 ) -> DMatrix<f64> {
-    let mut j = DMatrix::zeros(rows, k);
+    let mut j = DMatrix::zeros(at.len(), k);
     for c in 0..k {
-        let (up, down) = (eval(c, steps[c]), eval(c, -steps[c]));
-        for r in 0..rows {
-            j[(r, c)] = (up[r] - down[r]) / (2.0 * steps[c]);
+        let up = eval(c, steps[c]);
+        for r in 0..at.len() {
+            j[(r, c)] = (up[r] - at[r]) / steps[c];
         }
     }
     j
 }
+
+/// The step of the forward differences, relative to a coordinate's scale: the square
+/// root of the simulator's relative tolerance, which balances the truncation error
+/// (growing with the step) against the integration error divided by the step
+/// (W. H. Press et al., Numerical Recipes, 3rd ed., 2007, §5.7).
+fn fd_step(settings: &Settings) -> f64 {
+    settings.rtol.sqrt()
+}
+
+/// The step of the nuisance's differences, relative to the signals' scale. The initial
+/// state moves the breakaway that follows it, and the residuals are smooth in it only
+/// on a scale well below [`fd_step`]: with that step the nuisance fit from a third of
+/// the dwell gain (the test in diagnose) ends in another valley.
+const NUISANCE_STEP: f64 = 1e-6;
 
 /// One segment's nuisance problem for given friction parameters.
 struct Nuisance<'a> {
     model: &'a BeltModel,
     seg: &'a Segment,
     settings: &'a Settings,
+    /// The last point evaluated and its residuals: Levenberg-Marquardt asks for the
+    /// Jacobian at the point it last accepted, which is the last it evaluated.
+    last: std::cell::RefCell<Option<([f64; 3], Vec<f64>)>>,
 }
 
 impl Nuisance<'_> {
+    fn new<'a>(model: &'a BeltModel, seg: &'a Segment, settings: &'a Settings) -> Nuisance<'a> {
+        Nuisance { model, seg, settings, last: std::cell::RefCell::new(None) }
+    }
     fn at(&self, p: &DVector<f64>) -> [f64; 3] {
         [p[0], p[1], p[2]]
     }
-    fn jac(&self, n: &[f64; 3]) -> DMatrix<f64> {
-        let steps: Vec<f64> = self.seg.scale.iter().map(|s| 1e-6 * s).collect();
-        central(
+    fn residuals(&self, n: &[f64; 3]) -> Vec<f64> {
+        if let Some((_, r)) = self.last.borrow().as_ref().filter(|(at, _)| at == n) {
+            return r.clone();
+        }
+        let r = residuals(self.model, self.seg, n, self.settings);
+        *self.last.borrow_mut() = Some((*n, r.clone()));
+        r
+    }
+    /// The Jacobian at `n`, whose residuals are `at`.
+    fn jac(&self, n: &[f64; 3], at: &[f64]) -> DMatrix<f64> {
+        let steps: Vec<f64> = self.seg.scale.iter().map(|s| NUISANCE_STEP * s).collect();
+        forward(
             3,
             |c, h| {
                 let mut m = *n;
@@ -200,7 +231,7 @@ impl Nuisance<'_> {
                 residuals(self.model, self.seg, &m, self.settings)
             },
             &steps,
-            2 * self.seg.x.len(),
+            at,
         )
     }
 }
@@ -209,7 +240,7 @@ impl Operator for Nuisance<'_> {
     type Param = DVector<f64>;
     type Output = DVector<f64>;
     fn apply(&self, p: &DVector<f64>) -> std::result::Result<DVector<f64>, ArgminError> {
-        Ok(DVector::from_vec(residuals(self.model, self.seg, &self.at(p), self.settings)))
+        Ok(DVector::from_vec(self.residuals(&self.at(p))))
     }
 }
 
@@ -217,15 +248,26 @@ impl Jacobian for Nuisance<'_> {
     type Param = DVector<f64>;
     type Jacobian = DMatrix<f64>;
     fn jacobian(&self, p: &DVector<f64>) -> std::result::Result<DMatrix<f64>, ArgminError> {
-        Ok(self.jac(&self.at(p)))
+        let n = self.at(p);
+        Ok(self.jac(&n, &self.residuals(&n)))
     }
 }
 
+/// The output-error fits' resolution in their cost (half the noise-scaled chi-square):
+/// a step that gains less than a hundredth of a unit of chi-square moves the parameters
+/// by about a tenth of their standard error, and the fit has converged.
+const OUTER_ATOL: f64 = 5e-3;
+
 /// One segment's nuisance optimum from `from`, and its sum of squared residuals.
 fn solve_nuisance(model: &BeltModel, seg: &Segment, from: [f64; 3], settings: &Settings) -> ([f64; 3], f64) {
-    let problem = Nuisance { model, seg, settings };
+    let problem = Nuisance::new(model, seg, settings);
     let p0 = DVector::from_vec(from.to_vec());
-    let solver = LevenbergMarquardt::new().with_ftol(1e-10).expect("valid");
+    // Resolved to a thousandth of the outer fit's resolution, so that the error summed
+    // over the segments stays below it.
+    let solver = LevenbergMarquardt::new()
+        .with_ftol(1e-10)
+        .and_then(|s| s.with_atol(1e-3 * OUTER_ATOL))
+        .expect("valid");
     match Executor::new(problem, solver).configure(|s| s.param(p0).max_iters(30)).run() {
         Ok(res) => match res.state.get_best_param() {
             Some(p) => ([p[0], p[1], p[2]], 2.0 * res.state.get_best_cost()),
@@ -340,31 +382,50 @@ struct Outer<'a> {
     settings: Settings,
     /// The latest nuisance optimum of each segment, to start the next solve from.
     nuis: Mutex<Vec<[f64; 3]>>,
-    /// The last point the residuals were evaluated at and its nuisance optima: the
-    /// Jacobian that Levenberg-Marquardt asks for next is at that point, and its
-    /// nuisance is that one (no second solve, and residuals and Jacobian agree).
-    last: Mutex<Option<(DVector<f64>, Nuisances)>>,
+    /// The last point evaluated: the Jacobian that Levenberg-Marquardt asks for next is
+    /// at the point it last accepted, which is the last it evaluated (no second solve,
+    /// and residuals and Jacobian agree), and the fit's final evaluation is often there.
+    last: Mutex<Option<Evaluated>>,
 }
 
 /// Each segment's initial (x, y, w).
 type Nuisances = Vec<[f64; 3]>;
+
+/// The outer problem at one point: each segment's nuisance optimum and residuals there.
+#[derive(Clone)]
+struct Evaluated {
+    z: DVector<f64>,
+    nuis: Nuisances,
+    residuals: Vec<Vec<f64>>,
+}
 
 impl Outer<'_> {
     fn model(&self, z: &DVector<f64>) -> BeltModel {
         (self.space.build)(&self.space.params(z))
     }
 
-    /// Solve every segment's nuisance at `z`; returns the model and the optima.
-    fn inner(&self, z: &DVector<f64>) -> (BeltModel, Vec<[f64; 3]>) {
+    /// Every segment's nuisance solved at `z` and its residuals there (the last point's
+    /// from the cache).
+    fn evaluate(&self, z: &DVector<f64>) -> Evaluated {
+        if let Some(e) = self.last.lock().ok().and_then(|l| l.as_ref().filter(|e| &e.z == z).cloned()) {
+            return e;
+        }
         let model = self.model(z);
         let starts = self.nuis.lock().map(|v| v.clone()).unwrap_or_default();
-        let opt: Vec<[f64; 3]> = self
+        let (nuis, residuals): (Nuisances, Vec<Vec<f64>>) = self
             .segs
             .par_iter()
             .zip(starts.par_iter())
-            .map(|(s, n)| nuisance_from(&model, s, *n, &self.settings))
-            .collect();
-        (model, opt)
+            .map(|(s, n)| {
+                let opt = nuisance_from(&model, s, *n, &self.settings);
+                (opt, residuals(&model, s, &opt, &self.settings))
+            })
+            .unzip();
+        let e = Evaluated { z: z.clone(), nuis, residuals };
+        if let Ok(mut last) = self.last.lock() {
+            *last = Some(e.clone());
+        }
+        e
     }
 }
 
@@ -372,17 +433,7 @@ impl Operator for Outer<'_> {
     type Param = DVector<f64>;
     type Output = DVector<f64>;
     fn apply(&self, z: &DVector<f64>) -> std::result::Result<DVector<f64>, ArgminError> {
-        let (model, opt) = self.inner(z);
-        if let Ok(mut last) = self.last.lock() {
-            *last = Some((z.clone(), opt.clone()));
-        }
-        let r: Vec<f64> = self
-            .segs
-            .par_iter()
-            .zip(opt.par_iter())
-            .flat_map_iter(|(s, n)| residuals(&model, s, n, &self.settings))
-            .collect();
-        Ok(DVector::from_vec(r))
+        Ok(DVector::from_vec(self.evaluate(z).residuals.concat()))
     }
 }
 
@@ -390,12 +441,8 @@ impl Jacobian for Outer<'_> {
     type Param = DVector<f64>;
     type Jacobian = DMatrix<f64>;
     fn jacobian(&self, z: &DVector<f64>) -> std::result::Result<DMatrix<f64>, ArgminError> {
-        let cached =
-            self.last.lock().ok().and_then(|l| l.as_ref().filter(|(at, _)| at == z).map(|(_, o)| o.clone()));
-        let (model, opt) = match cached {
-            Some(opt) => (self.model(z), opt),
-            None => self.inner(z),
-        };
+        let Evaluated { nuis: opt, residuals: at, .. } = self.evaluate(z);
+        let model = self.model(z);
         if let Ok(mut c) = self.nuis.lock() {
             *c = opt.clone();
         }
@@ -404,19 +451,19 @@ impl Jacobian for Outer<'_> {
             .segs
             .par_iter()
             .zip(opt.par_iter())
-            .map(|(seg, n)| {
-                let rows = 2 * seg.x.len();
-                let jt = central(
+            .zip(at.par_iter())
+            .map(|((seg, n), at)| {
+                let jt = forward(
                     k,
                     |c, h| {
                         let mut zz = z.clone();
                         zz[c] += h;
                         residuals(&self.model(&zz), seg, n, &self.settings)
                     },
-                    &vec![1e-6; k],
-                    rows,
+                    &vec![fd_step(&self.settings); k],
+                    at,
                 );
-                let jn = Nuisance { model: &model, seg, settings: &self.settings }.jac(n);
+                let jn = Nuisance::new(&model, seg, &self.settings).jac(n, at);
                 // Kaufman: remove what the segment's own initial state can absorb.
                 match (jn.tr_mul(&jn)).try_inverse() {
                     Some(inv) => &jt - &jn * (inv * jn.tr_mul(&jt)),
@@ -467,7 +514,9 @@ pub(crate) fn fit_output_error(
         nuis: Mutex::new(segs.iter().map(|s| s.start).collect()),
         last: Mutex::new(None),
     };
-    let res = Executor::new(outer, LevenbergMarquardt::new().with_ftol(1e-8).expect("valid"))
+    let solver =
+        LevenbergMarquardt::new().with_ftol(1e-8).and_then(|s| s.with_atol(OUTER_ATOL)).expect("valid");
+    let res = Executor::new(outer, solver)
         .configure(|s| s.param(z0.clone()).max_iters(max_iters))
         .run()
         .map_err(|e| crate::Error::Usage(format!("the output-error fit failed: {e}")))?;
@@ -593,4 +642,39 @@ pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settin
         cost_per_sample: oe.cost_per_sample,
         samples,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Forward differences of (sin x, x^3) at the simulator's step against the analytic
+    /// derivatives: the error is of the order of the step.
+    #[test]
+    fn forward_differences_match_the_derivative() {
+        let h = fd_step(&crate::identify::sim_settings());
+        let x = [0.7, 1.3];
+        let f = |x: &[f64; 2]| vec![x[0].sin() * x[1], x[1].powi(3)];
+        let j = forward(
+            2,
+            |c, d| {
+                let mut y = x;
+                y[c] += d;
+                f(&y)
+            },
+            &[h, h],
+            &f(&x),
+        );
+        let exact = [[x[0].cos() * x[1], x[0].sin()], [0.0, 3.0 * x[1] * x[1]]];
+        for r in 0..2 {
+            for c in 0..2 {
+                assert!(
+                    (j[(r, c)] - exact[r][c]).abs() < 10.0 * h,
+                    "{r} {c}: {} vs {}",
+                    j[(r, c)],
+                    exact[r][c]
+                );
+            }
+        }
+    }
 }
