@@ -51,7 +51,7 @@ fn a_killed_run_leaves_the_previous_report_intact() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let before = snapshot(&out);
     assert!(before.contains_key("model.toml") && before.contains_key("summary.json"));
-    for ms in [300, 1500, 4000] {
+    for ms in [300, 1200, 2500] {
         let mut child = identify_cmd("effect_fade_noisy.csv", &out)
             .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::null())

@@ -122,9 +122,15 @@ impl Family<'_> {
     }
 }
 
+/// The candidate fits' parameter space. Its velocity constants (vmax_p, t1, t2) stay
+/// above `floor`, the recordings' stick threshold, and start at least at twice it: below
+/// it no slip sample sees the shape they give their branch, and a branch that falls
+/// over 1e-13 m/s makes every simulation stiff (seconds a cycle) for nothing.
+#[allow(clippy::too_many_arguments)]
 fn space<'a>(
     effect: Option<&dyn Effect>,
     dt: f64,
+    floor: f64,
     base: &Params,
     identified: &[bool; 9],
     start: &[f64],
@@ -134,6 +140,10 @@ fn space<'a>(
     let mut theta = base.to_vec();
     theta.extend_from_slice(start);
     let mut transform = vec![Transform::Log; 9];
+    for i in [2, 6, 7] {
+        transform[i] = Transform::Above(floor);
+        theta[i] = theta[i].max(2.0 * floor);
+    }
     let mut free: Vec<usize> = (0..9).filter(|&i| identified[i] && !replaced.contains(&i)).collect();
     free.sort_unstable();
     if let Some(e) = effect {
@@ -162,6 +172,11 @@ pub fn screen(
     (sigs, res)
 }
 
+/// The lowest of the recordings' stick thresholds [m/s].
+fn stick_threshold(signals: &[Signals]) -> f64 {
+    signals.iter().map(|s| s.info.stick_threshold).fold(f64::INFINITY, f64::min)
+}
+
 /// Whether an output-error cost per sample over `samples` samples is at the noise
 /// floor: above 1 by at most five standard deviations of that cost, sqrt(2 / N).
 fn at_noise_floor(cost: f64, samples: usize) -> bool {
@@ -185,6 +200,7 @@ fn round(
 ) -> Result<(Round, Chosen)> {
     let lib = library();
     let dt = signals[0].dt;
+    let floor = stick_threshold(signals);
     let mut model = belt_model(rig, base);
     if let Some((e, v)) = base_effect {
         e.apply(&mut model, v);
@@ -231,7 +247,8 @@ fn round(
         let data_start = fit::start(&all_observations(signals, rig), base);
         let none = Family { rig, effect: None };
         let build0 = |t: &[f64]| none.build(t);
-        let b = refine::fit_output_error(&train, space(None, dt, base, free, &[], &build0), settings, 10)?;
+        let b =
+            refine::fit_output_error(&train, space(None, dt, floor, base, free, &[], &build0), settings, 10)?;
         let n_train = 2.0 * b.samples as f64;
         let test_samples: usize = test.iter().map(|s| s.x.len()).sum();
         let held_b = refine::segments_cost(&build0(&b.theta), &test, settings);
@@ -267,7 +284,7 @@ fn round(
                 law_base[i] = data_start[i];
             }
             let law_start =
-                law::fit_law(&space(Some(e), dt, &law_base, free, &sig.start, &build), signals, 100);
+                law::fit_law(&space(Some(e), dt, floor, &law_base, free, &sig.start, &build), signals, 100);
             // A start with a free parameter at the end of its range (an amplitude the
             // equation-error fit drove to zero) has no derivative there and cannot leave
             // it: it is taken only where no other start is left.
@@ -288,7 +305,7 @@ fn round(
                 let start_base: Params = start[..9].try_into().expect("nine");
                 refine::fit_output_error(
                     &train,
-                    space(Some(e), dt, &start_base, free, &start[9..], &build),
+                    space(Some(e), dt, floor, &start_base, free, &start[9..], &build),
                     settings,
                     iters,
                 )
@@ -386,7 +403,7 @@ pub fn diagnose(
     // below the stick threshold: it shapes its branch only within the speeds that count
     // as stuck, no slip sample can move it, and it is held where the refinement left it.
     let [pos, neg] = refine::branch_support(signals, identified);
-    let threshold = signals.iter().map(|s| s.info.stick_threshold).fold(f64::INFINITY, f64::min);
+    let threshold = stick_threshold(signals);
     let free: &[bool; 9] = &std::array::from_fn(|i| {
         let exercised = i == 8 || (i < 3 && pos) || ((3..8).contains(&i) && neg);
         let unresolved = [2, 6, 7].contains(&i) && base[i] < threshold;
@@ -404,7 +421,7 @@ pub fn diagnose(
     let start_base: Params = theta_train[..9].try_into().expect("nine");
     let aug = refine::fit_output_error(
         &segs,
-        space(Some(e), signals[0].dt, &start_base, free, &theta_train[9..], &build),
+        space(Some(e), signals[0].dt, threshold, &start_base, free, &theta_train[9..], &build),
         settings,
         8,
     )?;
@@ -465,7 +482,7 @@ mod tests {
         let settings = crate::identify::sim_settings();
         let fit = refine::fit_output_error(
             &segs,
-            space(Some(e), signals[0].dt, &base, &free, &[0.1, 0.05], &build),
+            space(Some(e), signals[0].dt, 0.0, &base, &free, &[0.1, 0.05], &build),
             &settings,
             60,
         )

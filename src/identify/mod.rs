@@ -181,6 +181,20 @@ pub fn sim_settings() -> Settings {
     Settings::new().with_rtol(1e-9).expect("a valid tolerance")
 }
 
+/// `settings` with the work of one simulation of `duration` seconds on `rig` bounded to
+/// `per_period` steps a period of the rig's fastest mode (plus 2000). A period takes some
+/// hundred steps; a model that needs many more (a branch gone stiff, whose every step
+/// also searches many switching candidates) is refused rather than integrated slowly.
+pub(crate) fn bounded(
+    settings: &Settings,
+    rig: &crate::model::BeltRig,
+    duration: f64,
+    per_period: f64,
+) -> Settings {
+    let steps = 2_000.0 + per_period * duration.max(0.0) * rig.fastest_frequency();
+    settings.clone().with_max_steps(steps.min(1e12) as u64).expect("at least 2000 steps")
+}
+
 /// Load and reconstruct belt-rig recordings; each must hold stick-slip cycles.
 pub fn load_signals(
     paths: &[std::path::PathBuf],

@@ -144,9 +144,8 @@ fn residuals(model: &BeltModel, seg: &Segment, nuis: &[f64; 3], settings: &Setti
         },
     };
     let n = seg.x.len();
-    // A cycle takes a few hundred steps; a trial model that needs a thousand times
-    // more (a branch gone stiff) is refused quickly rather than integrated slowly.
-    let bounded = settings.clone().with_max_steps(100 * n as u64 + 100_000).expect("positive");
+    // A trial model of the fit: refused at 30 times the usual work.
+    let bounded = super::bounded(settings, &model.rig, run.duration, 3_000.0);
     match sim::simulate_belt(model, &run, &bounded, |_| {}) {
         Ok(tr) if tr.x.len() >= n => {
             let mut out = Vec::with_capacity(2 * n);
@@ -310,6 +309,9 @@ pub enum Transform {
     /// Between two bounds (a logit scaled onto (lo, hi)): a constant that the sampling
     /// cannot resolve below `lo`, or that would make the model stiff beyond `hi`.
     Between(f64, f64),
+    /// Above a bound (the logarithm of the excess): a constant the data cannot resolve
+    /// below it.
+    Above(f64),
 }
 
 impl Transform {
@@ -322,6 +324,7 @@ impl Transform {
                 let f = ((v - lo) / (hi - lo)).clamp(1e-12, 1.0 - 1e-12);
                 (f / (1.0 - f)).ln()
             }
+            Transform::Above(lo) => (v - lo).max(1e-300).ln(),
         }
     }
     pub fn value(self, z: f64) -> f64 {
@@ -330,6 +333,7 @@ impl Transform {
             Transform::Logit => Transform::Between(0.0, 1.0).value(z),
             Transform::Identity => z,
             Transform::Between(lo, hi) => lo + (hi - lo) / (1.0 + (-z).exp()),
+            Transform::Above(lo) => lo + z.exp(),
         }
     }
     /// Whether `v` is at an end of its range: further out in the fitted coordinate than
@@ -338,7 +342,7 @@ impl Transform {
     pub fn at_bound(self, v: f64) -> bool {
         match self {
             Transform::Logit | Transform::Between(..) => self.z(v).abs() > 15.0,
-            Transform::Log | Transform::Identity => false,
+            Transform::Log | Transform::Identity | Transform::Above(_) => false,
         }
     }
 
@@ -349,6 +353,7 @@ impl Transform {
             Transform::Logit => Transform::Between(0.0, 1.0).slope(v),
             Transform::Identity => 1.0,
             Transform::Between(lo, hi) => (v - lo) * (hi - v) / (hi - lo),
+            Transform::Above(lo) => v - lo,
         }
     }
 }

@@ -114,6 +114,10 @@ pub struct Validation {
 }
 
 /// Simulate `model` against the recording `sig`.
+/// Steps a period of the rig's fastest mode a validation run may take: the model the fit
+/// ended at is run once, so ten times what a trial model of the fit is allowed.
+const VALIDATION_STEPS: f64 = 30_000.0;
+
 pub fn validate(model: &BeltModel, sig: &Signals, settings: &Settings) -> Validation {
     let n = sig.t.len();
     let rate = 1.0 / sig.dt;
@@ -136,7 +140,13 @@ pub fn validate(model: &BeltModel, sig: &Signals, settings: &Settings) -> Valida
         initial,
     };
     let mut failed = 0;
-    let long = sim::simulate_belt(model, &run, settings, |_| {}).unwrap_or_else(|_| {
+    let long = sim::simulate_belt(
+        model,
+        &run,
+        &super::bounded(settings, &model.rig, run.duration, VALIDATION_STEPS),
+        |_| {},
+    )
+    .unwrap_or_else(|_| {
         failed += 1;
         BeltTrajectory::default()
     });
@@ -159,7 +169,12 @@ pub fn validate(model: &BeltModel, sig: &Signals, settings: &Settings) -> Valida
             rate: Some(rate),
             initial: init,
         };
-        let Ok(tr) = sim::simulate_belt(model, &run, settings, |_| {}) else {
+        let Ok(tr) = sim::simulate_belt(
+            model,
+            &run,
+            &super::bounded(settings, &model.rig, run.duration, VALIDATION_STEPS),
+            |_| {},
+        ) else {
             failed += 1;
             continue;
         };

@@ -42,6 +42,14 @@ impl BeltRig {
     pub fn big_m(&self) -> f64 {
         self.j / (self.r * self.r)
     }
+
+    /// The faster of the two bodies' natural frequencies, each on its own springs [Hz]:
+    /// the time scale a simulation of this rig has to resolve.
+    pub fn fastest_frequency(&self) -> f64 {
+        let block = (self.k1 + self.k2) / self.m;
+        let angle = (self.k2 + self.k3) / self.big_m();
+        block.max(angle).sqrt() / (2.0 * std::f64::consts::PI)
+    }
 }
 
 /// The linear branch `T_+(u) = Ts_p - min(u, vmax_p) (Ts_p - Tmin_p) / vmax_p`.
