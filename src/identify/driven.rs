@@ -229,7 +229,7 @@ pub fn forces(m: &DrivenModel, data: &[Processed], part: Part) -> Result<(Vec<f6
         let (a, b) = s.range(part);
         let pred: Vec<f64> = (a..b).map(|i| inverse_force(m, s.qd[i], s.qdd[i])).collect();
         let [pd] = s.rows(part, [&pred])?;
-        y.extend_from_slice(&s.u_rows[part as usize]);
+        y.extend_from_slice(s.u_kept(part));
         p.extend(pd);
     }
     Ok((y, p))
@@ -250,6 +250,11 @@ impl Processed {
             *o = d.into_iter().zip(keep).filter(|(_, m)| **m).map(|(v, _)| v).collect();
         }
         Ok(out)
+    }
+
+    /// The measured force on the samples [`Processed::rows`] keeps of `part`.
+    pub fn u_kept(&self, part: Part) -> &[f64] {
+        &self.u_rows[part as usize]
     }
 
     /// Which decimated samples of `part` [`Processed::rows`] keeps.
@@ -293,10 +298,16 @@ pub struct ForceFit {
     pub y_ss: f64,
 }
 
+/// `100 |u - u_model| / |u|` from the residual's and the measurement's sums of squares:
+/// the EMPS benchmark's relative error.
+pub(crate) fn relative_error_percent(rss: f64, y_ss: f64) -> f64 {
+    100.0 * (rss / y_ss).sqrt()
+}
+
 impl ForceFit {
-    /// `100 |u - u_model| / |u|`, the benchmark's relative error.
+    /// The benchmark's relative error of this fit ([`relative_error_percent`]).
     pub fn relative_error_percent(&self) -> f64 {
-        100.0 * (self.rss / self.y_ss).sqrt()
+        relative_error_percent(self.rss, self.y_ss)
     }
     pub fn rms(&self) -> f64 {
         (self.rss / self.n as f64).sqrt()

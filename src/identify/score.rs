@@ -150,7 +150,7 @@ pub fn score(
                 crate::diagnose::driven::screen(model, &signals, &driven_library(), None)?;
             Ok(Scored::DrivenMass(Box::new(DrivenScore {
                 model: model.clone(),
-                relative_error_percent: 100.0 * (rss / yss).sqrt(),
+                relative_error_percent: idd::relative_error_percent(rss, yss),
                 rms: (rss / e.len().max(1) as f64).sqrt(),
                 samples: e.len(),
                 loops,

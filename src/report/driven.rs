@@ -124,7 +124,8 @@ pub(crate) fn force_figure(
     aug_model: Option<&DrivenModel>,
 ) -> Result<PathBuf> {
     let t: Vec<f64> = (0..s.q.len()).map(|i| s.time(i)).collect();
-    let (t, qd, qdd, u) = (decimated(s, &t), decimated(s, &s.qd), decimated(s, &s.qdd), decimated(s, &s.u));
+    let (t, qd, qdd, u) =
+        (decimated(s, &t), decimated(s, &s.qd), decimated(s, &s.qdd), s.u_kept(Part::All).to_vec());
     let one = std::slice::from_ref(s);
     let model_force = |m: &DrivenModel| idd::forces(m, one, Part::All).map(|(_, p)| p).unwrap_or_default();
     let base = model_force(base_model);
