@@ -122,7 +122,7 @@ impl Family<'_> {
     }
 }
 
-/// The candidate fits' parameter space. Its velocity constants (vmax_p, t1, t2) stay
+/// The candidate fits' parameter space. Its free velocity constants (vmax_p, t1, t2) stay
 /// above `floor`, the recordings' stick threshold, and start at least at twice it: below
 /// it no slip sample sees the shape they give their branch, and a branch that falls
 /// over 1e-13 m/s makes every simulation stiff (seconds a cycle) for nothing.
@@ -140,11 +140,14 @@ fn space<'a>(
     let mut theta = base.to_vec();
     theta.extend_from_slice(start);
     let mut transform = vec![Transform::Log; 9];
+    let mut free: Vec<usize> = (0..9).filter(|&i| identified[i] && !replaced.contains(&i)).collect();
     for i in [2, 6, 7] {
         transform[i] = Transform::Above(floor);
-        theta[i] = theta[i].max(2.0 * floor);
+        // A held one is raised only as far as the slip samples cannot tell (vmax_p to the
+        // threshold, an exponential's constant to a tenth of it, e^-10 at the threshold).
+        let held = if i == 2 { floor } else { 0.1 * floor };
+        theta[i] = theta[i].max(if free.contains(&i) { 2.0 * floor } else { held });
     }
-    let mut free: Vec<usize> = (0..9).filter(|&i| identified[i] && !replaced.contains(&i)).collect();
     free.sort_unstable();
     if let Some(e) = effect {
         for (k, t) in e.transforms(dt).into_iter().enumerate() {
@@ -289,7 +292,8 @@ fn round(
             // equation-error fit drove to zero) has no derivative there and cannot leave
             // it: it is taken only where no other start is left.
             let live = |theta: &[f64]| {
-                (0..9).all(|i| !free[i] || theta[i] > 1e-30)
+                // (The velocity constants are lifted off zero by `space`.)
+                (0..9).all(|i| !free[i] || [2, 6, 7].contains(&i) || theta[i] > 1e-30)
                     && e.transforms(dt).iter().enumerate().all(|(j, t)| !t.at_bound(theta[9 + j]))
             };
             let best_live = |mut starts: Vec<(f64, Vec<f64>)>| {
@@ -401,7 +405,8 @@ pub fn diagnose(
     // effect (a constant at its bound) few are "identified", yet the augmented model
     // must be free to move them all back. Except a velocity constant (vmax_p, t1, t2)
     // below the stick threshold: it shapes its branch only within the speeds that count
-    // as stuck, no slip sample can move it, and it is held where the refinement left it.
+    // as stuck, no slip sample can move it, and it is held (raised only as far as the
+    // slip samples cannot tell, see `space`).
     let [pos, neg] = refine::branch_support(signals, identified);
     let threshold = stick_threshold(signals);
     let free: &[bool; 9] = &std::array::from_fn(|i| {

@@ -70,9 +70,9 @@ pub fn residuals(model: &BeltModel, signals: &[Signals]) -> Residuals {
     compute(model, signals, true)
 }
 
-/// Only the friction residuals (slip and breakaways), for a fit that evaluates them
-/// many times: the stick-phase and angle-body residuals do not depend on the friction
-/// law, and the angle body's second derivative is the costly part.
+/// Only the friction residuals (slip and breakaways), for a fit of the friction law that
+/// evaluates them many times and reads no others (the angle body's second derivative is
+/// the costly part of the rest).
 pub fn friction_residuals(model: &BeltModel, signals: &[Signals]) -> Residuals {
     compute(model, signals, false)
 }

@@ -160,7 +160,7 @@ where
             self.converged = Some("gradient");
             return Ok((state, None));
         }
-        for _ in 0..40 {
+        for trial in 0..40 {
             let mut a = jtj.clone();
             for i in 0..a.nrows() {
                 a[(i, i)] += self.lambda * diag[i];
@@ -180,7 +180,9 @@ where
             // grows after refusals shrinks it, which bounds this loop).
             let predicted = 0.5 * h.dot(&(h.component_mul(&diag) * self.lambda - &g));
             if self.atol > 0.0 && predicted <= self.atol {
-                self.converged = Some("predicted");
+                // On the first trial the fit has converged; after refusals the damping
+                // has shrunk the step to nothing: no step decreases the cost.
+                self.converged = Some(if trial == 0 { "predicted" } else { "no decrease" });
                 return Ok((state, None));
             }
             let p_new = &p + &h;

@@ -192,7 +192,8 @@ pub(crate) fn bounded(
     per_period: f64,
 ) -> Settings {
     let steps = 2_000.0 + per_period * duration.max(0.0) * rig.fastest_frequency();
-    settings.clone().with_max_steps(steps.min(1e12) as u64).expect("at least 2000 steps")
+    let steps = (steps.min(1e12) as u64).min(settings.max_steps).max(1);
+    settings.clone().with_max_steps(steps).expect("at least one step")
 }
 
 /// Load and reconstruct belt-rig recordings; each must hold stick-slip cycles.

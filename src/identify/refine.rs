@@ -12,7 +12,7 @@
 //! shared parameters every segment's nuisance is solved on its own (in parallel), and
 //! the outer Levenberg-Marquardt step uses Kaufman's reduced Jacobian
 //! `(I - J_n J_n^+) J_theta` per segment (L. Kaufman, BIT 15 (1975) 49-57; G. Golub and
-//! V. Pereyra, Inverse Problems 19 (2003) R1-R26). Sensitivities are central differences
+//! V. Pereyra, Inverse Problems 19 (2003) R1-R26). Sensitivities are forward differences
 //! of the simulator; since it locates every switching exactly, the switching times move
 //! with the parameters and the differences carry that.
 
@@ -162,8 +162,8 @@ fn residuals(model: &BeltModel, seg: &Segment, nuis: &[f64; 3], settings: &Setti
 }
 
 /// Forward differences of the residuals against each of `k` coordinates, from the
-/// residuals `at` the point itself: half the simulations of central differences, with
-/// the step chosen for them ([`fd_step`]).
+/// residuals `at` the point itself: half the simulations of central differences. The
+/// caller gives the steps ([`fd_step`] for the friction parameters).
 pub(crate) fn forward(
     k: usize,
     eval: impl Fn(usize, f64) -> Vec<f64>,
@@ -262,7 +262,7 @@ fn solve_nuisance(model: &BeltModel, seg: &Segment, from: [f64; 3], settings: &S
     let problem = Nuisance::new(model, seg, settings);
     let p0 = DVector::from_vec(from.to_vec());
     // Resolved to a thousandth of the outer fit's resolution, so that the error summed
-    // over the segments stays below it.
+    // over up to a thousand segments stays below it.
     let solver = LevenbergMarquardt::new()
         .with_ftol(1e-10)
         .and_then(|s| s.with_atol(1e-3 * OUTER_ATOL))

@@ -113,11 +113,11 @@ pub struct Validation {
     pub short: Vec<(usize, Vec<f64>, Vec<f64>)>,
 }
 
-/// Simulate `model` against the recording `sig`.
 /// Steps a period of the rig's fastest mode a validation run may take: the model the fit
 /// ended at is run once, so ten times what a trial model of the fit is allowed.
 const VALIDATION_STEPS: f64 = 30_000.0;
 
+/// Simulate `model` against the recording `sig`.
 pub fn validate(model: &BeltModel, sig: &Signals, settings: &Settings) -> Validation {
     let n = sig.t.len();
     let rate = 1.0 / sig.dt;
