@@ -257,8 +257,10 @@ impl Jacobian for Nuisance<'_> {
 /// by about a tenth of their standard error, and the fit has converged.
 const OUTER_ATOL: f64 = 5e-3;
 
-/// One segment's nuisance optimum from `from`, and its sum of squared residuals.
-fn solve_nuisance(model: &BeltModel, seg: &Segment, from: [f64; 3], settings: &Settings) -> ([f64; 3], f64) {
+/// One segment's nuisance optimum from `from`, its sum of squared residuals, and its
+/// residuals when the solve's last simulation was at the optimum (as it is unless the
+/// last trial step was refused).
+fn solve_nuisance(model: &BeltModel, seg: &Segment, from: [f64; 3], settings: &Settings) -> Solved {
     let problem = Nuisance::new(model, seg, settings);
     let p0 = DVector::from_vec(from.to_vec());
     // Resolved to a thousandth of the outer fit's resolution, so that the error summed
@@ -269,12 +271,20 @@ fn solve_nuisance(model: &BeltModel, seg: &Segment, from: [f64; 3], settings: &S
         .expect("valid");
     match Executor::new(problem, solver).configure(|s| s.param(p0).max_iters(30)).run() {
         Ok(res) => match res.state.get_best_param() {
-            Some(p) => ([p[0], p[1], p[2]], 2.0 * res.state.get_best_cost()),
-            None => (from, f64::INFINITY),
+            Some(p) => {
+                let n = [p[0], p[1], p[2]];
+                let last = res.problem.problem.and_then(|pr| pr.last.into_inner());
+                let r = last.filter(|(at, _)| *at == n).map(|(_, r)| r);
+                (n, 2.0 * res.state.get_best_cost(), r)
+            }
+            None => (from, f64::INFINITY, None),
         },
-        Err(_) => (from, f64::INFINITY),
+        Err(_) => (from, f64::INFINITY, None),
     }
 }
+
+/// A segment's solved state, its sum of squares, and its residuals if at hand.
+type Solved = ([f64; 3], f64, Option<Vec<f64>>);
 
 /// The nuisance optimum from the latest one, `last`; when that leaves the segment off
 /// its noise floor (a cost per sample above 4, twice the noise in rms) and the segment's
@@ -282,20 +292,21 @@ fn solve_nuisance(model: &BeltModel, seg: &Segment, from: [f64; 3], settings: &S
 /// the data can move a segment's state onto another cycle (a breakaway one period
 /// later), and a local solve from there stays on it after the parameters have come
 /// back. (One simulation decides, so that a segment no start fits costs no second solve.)
-fn nuisance_from(model: &BeltModel, seg: &Segment, last: [f64; 3], settings: &Settings) -> [f64; 3] {
-    let (n, ssr) = solve_nuisance(model, seg, last, settings);
+fn nuisance_from(model: &BeltModel, seg: &Segment, last: [f64; 3], settings: &Settings) -> Solved {
+    let solved = solve_nuisance(model, seg, last, settings);
+    let ssr = solved.1;
     if last == seg.start || ssr <= 4.0 * 2.0 * seg.x.len() as f64 {
-        return n;
+        return solved;
     }
     let at_start: f64 = residuals(model, seg, &seg.start, settings).iter().map(|r| r * r).sum();
     if at_start >= ssr {
-        return n;
+        return solved;
     }
-    let (fresh, ssr_fresh) = solve_nuisance(model, seg, seg.start, settings);
-    if ssr_fresh < ssr {
+    let fresh = solve_nuisance(model, seg, seg.start, settings);
+    if fresh.1 < ssr {
         fresh
     } else {
-        n
+        solved
     }
 }
 
@@ -422,8 +433,9 @@ impl Outer<'_> {
             .par_iter()
             .zip(starts.par_iter())
             .map(|(s, n)| {
-                let opt = nuisance_from(&model, s, *n, &self.settings);
-                (opt, residuals(&model, s, &opt, &self.settings))
+                // The residuals at the optimum: the solve's own when it ended there.
+                let (opt, _, r) = nuisance_from(&model, s, *n, &self.settings);
+                (opt, r.unwrap_or_else(|| residuals(&model, s, &opt, &self.settings)))
             })
             .unzip();
         let e = Evaluated { z: z.clone(), nuis, residuals };
