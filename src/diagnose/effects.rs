@@ -287,7 +287,7 @@ impl Effect for RippleEffect {
     fn signature(&self, _m: &BeltModel, r: &Residuals) -> Signature {
         let pts = &r.stick;
         let default = vec![0.01, 1.0, 0.0];
-        if pts.len() < 50 || !(r.sigma_x > 0.0) || r.duration <= 0.0 {
+        if pts.len() < 50 || !(r.sigma_x > 0.0) || r.duration <= 0.0 || !(r.belt_speed > 0.0) {
             return Signature::none("too little stick", default);
         }
         let nphase = pts.iter().map(|p| p.2).max().unwrap_or(0) + 1;
@@ -364,10 +364,14 @@ impl Effect for RippleEffect {
         let w = 2.0 * std::f64::consts::PI * f;
         // a sin + b cos = -A cos(w t + psi) => psi = atan2(a, -b).
         let psi = a.atan2(-b);
+        // (A start for a fraction: below 1.)
+        let eps = (amp * w / r.belt_speed).min(0.5);
         Signature {
             z,
-            detail: format!("spectral line in the stick-phase displacement at {f:.3} Hz, amplitude {amp:.3e} m (z = {z:.1})"),
-            start: vec![amp * w, f, psi],
+            detail: format!(
+                "spectral line in the stick-phase displacement at {f:.3} Hz, amplitude {amp:.3e} m, eps {eps:.3} (z = {z:.1})"
+            ),
+            start: vec![eps, f, psi],
         }
     }
 }
@@ -412,7 +416,8 @@ mod tests {
     fn the_periodogram_finds_an_injected_line() {
         let (amp, f, psi, sigma) = (2e-5, 3.1, 0.7, 1e-5);
         let w = 2.0 * std::f64::consts::PI * f;
-        let mut r = Residuals { dt: 1e-3, duration: 20.0, sigma_x: sigma, ..Default::default() };
+        let v_b = 0.2;
+        let mut r = Residuals { dt: 1e-3, duration: 20.0, sigma_x: sigma, belt_speed: v_b, ..Default::default() };
         // A deterministic stand-in for noise: a sum of incommensurate sines, rms sigma.
         let noise = |t: f64| sigma * ((1234.5 * t).sin() + (987.6 * t + 1.0).sin());
         for p in 0..40 {
@@ -431,10 +436,11 @@ mod tests {
             panic!("a belt model")
         };
         let sig = RippleEffect.signature(&model, &r);
-        let (eps_w, f_found, psi_found) = (sig.start[0], sig.start[1], sig.start[2]);
+        let (eps, f_found, psi_found) = (sig.start[0], sig.start[1], sig.start[2]);
         assert!(sig.z > 10.0, "z {}", sig.z);
         assert!((f_found - f).abs() <= 0.25 / 20.0, "f {f_found}");
-        assert!((eps_w / w / amp - 1.0).abs() < 0.05, "amplitude {}", eps_w / w);
+        // The displacement's amplitude is v_b eps / w.
+        assert!((eps * v_b / w / amp - 1.0).abs() < 0.05, "eps {eps}, truth {}", amp * w / v_b);
         let dpsi = (psi_found - psi).rem_euclid(2.0 * std::f64::consts::PI);
         assert!(dpsi.min(2.0 * std::f64::consts::PI - dpsi) < 0.1, "psi {psi_found}");
     }

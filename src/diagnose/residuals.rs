@@ -55,6 +55,9 @@ pub struct Residuals {
     /// Stick-phase displacement against the model's belt, per phase with its mean
     /// removed: (t, residual [m], phase number).
     pub stick: Vec<(f64, f64, usize)>,
+    /// Belt speed of the stick samples, their mean magnitude [m/s]: the scale a ripple's
+    /// displacement has (`v_b eps / w`).
+    pub belt_speed: f64,
     /// Sensor noise of x, for tests that know it.
     pub sigma_x: f64,
     /// Length of all recordings [s] and their sampling interval.
@@ -84,6 +87,7 @@ fn compute(model: &BeltModel, signals: &[Signals], motion: bool) -> Residuals {
     let e = &model.effects;
     let (mut f2, mut nf, mut b2, mut nb) = (0.0, 0usize, 0.0, 0usize);
     let mut phase_id = 0;
+    let mut belt_sum = 0.0;
     for sig in signals {
         // The simulator's own definitions of the belt speed, fade and dwell factors.
         let sys = BeltSystem::new(model.clone(), sig.v_b);
@@ -203,6 +207,7 @@ fn compute(model: &BeltModel, signals: &[Signals], motion: bool) -> Residuals {
                     })
                     .collect();
                 let mean = pts.iter().map(|p| p.1).sum::<f64>() / pts.len() as f64;
+                belt_sum += sig.v_b.abs() * pts.len() as f64;
                 out.stick.extend(pts.into_iter().map(|(t, d)| (t_off + t, d - mean, phase_id + idx)));
             }
         }
@@ -221,6 +226,7 @@ fn compute(model: &BeltModel, signals: &[Signals], motion: bool) -> Residuals {
             }
         }
     }
+    out.belt_speed = belt_sum / out.stick.len().max(1) as f64;
     out.friction_rmse = (f2 / nf.max(1) as f64).sqrt();
     out.breakaway_rmse = (b2 / nb.max(1) as f64).sqrt();
     out

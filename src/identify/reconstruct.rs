@@ -168,12 +168,7 @@ pub fn reconstruct(rec: &Recording, rig: &RigFile) -> Result<Signals> {
             *slot = Some(a);
         }
     }
-    let mut s_dist = vec![0.0; n];
-    for i in 1..n {
-        let slid =
-            if stuck_from[i].is_some() { 0.0 } else { 0.5 * (v_rel[i].abs() + v_rel[i - 1].abs()) * rec.dt };
-        s_dist[i] = s_dist[i - 1] + slid;
-    }
+    let s_dist = sliding_distance(&rec.x, &t, &v_rel, &sticks, stick_threshold, rec.v_b, rec.dt);
     // The low-pass spreads a transition over about a quarter period of its cutoff.
     let guard = half + (fs / (4.0 * cutoff)).ceil() as usize;
     let mut sig = Signals {
@@ -322,3 +317,59 @@ impl Signals {
         rig.k3 * self.y[i] + rig.c2 * self.w[i]
     }
 }
+
+/// Distance slid from the start of the recording at each sample [m]. Each sample's
+/// increment is |v_rel| dt in slip and 0 in stick; but the filtered velocity is smeared
+/// over the ends of a slip phase that stick detection counts as stuck, so a phase's sum
+/// falls short (by 1 % on the fixtures, enough for `fade`'s s0 to come out 1 % low).
+/// Between two stick phases that slip one way (no sample beyond the stick threshold
+/// the other way), the distance is exact from the positions instead: the displacement
+/// against the belt, `x - v_b t`, is constant in stick, and the phase slid the change
+/// of its stick means (taken over the middle halves, away from the detected ends). The
+/// phase's increments are scaled to that total.
+fn sliding_distance(
+    x: &[f64],
+    t: &[f64],
+    v_rel: &[f64],
+    sticks: &[(usize, usize)],
+    threshold: f64,
+    v_b: f64,
+    dt: f64,
+) -> Vec<f64> {
+    let n = x.len();
+    let mut inc = vec![0.0; n];
+    let mut stuck = vec![false; n];
+    for &(a, b) in sticks {
+        stuck[a..b].iter_mut().for_each(|s| *s = true);
+    }
+    for i in 1..n {
+        if !stuck[i] {
+            inc[i] = 0.5 * (v_rel[i].abs() + v_rel[i - 1].abs()) * dt;
+        }
+    }
+    let mean_q = |(a, b): (usize, usize)| {
+        let (lo, hi) = (a + (b - a) / 4, b - (b - a) / 4);
+        let m = (hi - lo).max(1);
+        (lo..hi.max(lo + 1)).map(|i| x[i] - v_b * t[i]).sum::<f64>() / m as f64
+    };
+    for w in sticks.windows(2) {
+        let (end, next) = (w[0].1, w[1].0);
+        if next <= end {
+            continue;
+        }
+        let pos = v_rel[end..next].iter().any(|&v| v > threshold);
+        let neg = v_rel[end..next].iter().any(|&v| v < -threshold);
+        let sum: f64 = inc[end..=next].iter().sum();
+        if pos == neg || !(sum > 0.0) {
+            continue;
+        }
+        let exact = (mean_q(w[1]) - mean_q(w[0])).abs();
+        inc[end..=next].iter_mut().for_each(|d| *d *= exact / sum);
+    }
+    let mut s = vec![0.0; n];
+    for i in 1..n {
+        s[i] = s[i - 1] + inc[i];
+    }
+    s
+}
+

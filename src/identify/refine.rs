@@ -136,7 +136,8 @@ fn residuals(model: &BeltModel, seg: &Segment, nuis: &[f64; 3], settings: &Setti
         rate: Some(1.0 / seg.dt),
         initial: Initial {
             x: nuis[0],
-            v: seg.v_b,
+            // Stuck: moving with the belt (a rippling one included).
+            v: model.belt(seg.v_b, seg.t0).0,
             phi: nuis[1] / r,
             w: nuis[2],
             s: seg.slid,

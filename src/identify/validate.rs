@@ -131,7 +131,9 @@ pub fn validate(model: &BeltModel, sig: &Signals, settings: &Settings) -> Valida
     let first = sig.sticks[0];
     let [x0, y0, w0] = state_at(first);
     let start = first.0;
-    let initial = Initial { x: x0, v: sig.v_b, phi: y0 / r, w: w0, s: sig.s_dist[start], stuck_for: 0.0 };
+    // Stuck: moving with the belt (a rippling one included).
+    let belt = |i: usize| model.belt(sig.v_b, sig.t[i]).0;
+    let initial = Initial { x: x0, v: belt(start), phi: y0 / r, w: w0, s: sig.s_dist[start], stuck_for: 0.0 };
     let run = BeltRun {
         v_b: sig.v_b,
         t0: sig.t[start],
@@ -161,7 +163,7 @@ pub fn validate(model: &BeltModel, sig: &Signals, settings: &Settings) -> Valida
     for w in sig.sticks.windows(2) {
         let (s0, s1) = (w[0].0, w[1].0);
         let [x0, y0, w0] = state_at(w[0]);
-        let init = Initial { x: x0, v: sig.v_b, phi: y0 / r, w: w0, s: sig.s_dist[s0], stuck_for: 0.0 };
+        let init = Initial { x: x0, v: belt(s0), phi: y0 / r, w: w0, s: sig.s_dist[s0], stuck_for: 0.0 };
         let run = BeltRun {
             v_b: sig.v_b,
             t0: sig.t[s0],

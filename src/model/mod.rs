@@ -200,6 +200,19 @@ impl BeltModel {
             self.friction.t_minus.eval(u)
         }
     }
+
+    /// Belt velocity at `t` for a nominal belt speed `v_b`, with its first two time
+    /// derivatives (`belt_speed_ripple` in place).
+    pub fn belt(&self, v_b: f64, t: f64) -> (f64, f64, f64) {
+        match &self.effects.belt_speed_ripple {
+            None => (v_b, 0.0, 0.0),
+            Some(r) => {
+                let om = 2.0 * std::f64::consts::PI * r.f;
+                let (s, c) = (om * t + r.psi).sin_cos();
+                (v_b * (1.0 + r.eps * s), v_b * r.eps * om * c, -v_b * r.eps * om * om * s)
+            }
+        }
+    }
 }
 
 /// The driven-mass rig (MODEL.md §3): `M q'' = u - F_f(q') - offset`.

@@ -103,15 +103,7 @@ impl BeltSystem {
 
     /// Belt velocity and its first two derivatives at `t`.
     pub fn belt(&self, t: f64) -> (f64, f64, f64) {
-        match &self.model.effects.belt_speed_ripple {
-            None => (self.v_b, 0.0, 0.0),
-            Some(r) => {
-                let om = 2.0 * std::f64::consts::PI * r.f;
-                let ph = om * t + r.psi;
-                let (s, c) = ph.sin_cos();
-                (self.v_b * (1.0 + r.eps * s), self.v_b * r.eps * om * c, -self.v_b * r.eps * om * om * s)
-            }
-        }
+        self.model.belt(self.v_b, t)
     }
 
     /// The `fade` factor after sliding `s`.
