@@ -417,7 +417,8 @@ mod tests {
         let (amp, f, psi, sigma) = (2e-5, 3.1, 0.7, 1e-5);
         let w = 2.0 * std::f64::consts::PI * f;
         let v_b = 0.2;
-        let mut r = Residuals { dt: 1e-3, duration: 20.0, sigma_x: sigma, belt_speed: v_b, ..Default::default() };
+        let mut r =
+            Residuals { dt: 1e-3, duration: 20.0, sigma_x: sigma, belt_speed: v_b, ..Default::default() };
         // A deterministic stand-in for noise: a sum of incommensurate sines, rms sigma.
         let noise = |t: f64| sigma * ((1234.5 * t).sin() + (987.6 * t + 1.0).sin());
         for p in 0..40 {

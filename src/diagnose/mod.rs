@@ -250,8 +250,13 @@ fn round(
         let data_start = fit::start(&all_observations(signals, rig), base);
         let none = Family { rig, effect: None };
         let build0 = |t: &[f64]| none.build(t);
-        let b =
-            refine::fit_output_error(&train, space(None, dt, floor, base, free, &[], &build0), settings, 10)?;
+        let b = refine::fit_output_error(
+            &train,
+            space(None, dt, floor, base, free, &[], &build0),
+            settings,
+            10,
+            None,
+        )?;
         let n_train = 2.0 * b.samples as f64;
         let test_samples: usize = test.iter().map(|s| s.x.len()).sum();
         let held_b = refine::segments_cost(&build0(&b.theta), &test, settings);
@@ -305,6 +310,13 @@ fn round(
             let mut starts = on_base(on, sig);
             starts.push(score(law_start));
             let first = best_live(starts).expect("the law start at least");
+            // A fit that drives an effect parameter to the end of its range is ended
+            // there: such a candidate is not selected (below), and a parameter out there
+            // has no gradient to come back with (e^-15 of its slope).
+            let transforms = e.transforms(dt);
+            let dead: refine::ThetaStop = std::sync::Arc::new(move |theta: &[f64]| {
+                transforms.iter().enumerate().any(|(j, t)| t.at_bound(theta[9 + j]))
+            });
             let fit_from = |start: &[f64], iters: u64| {
                 let start_base: Params = start[..9].try_into().expect("nine");
                 refine::fit_output_error(
@@ -312,6 +324,7 @@ fn round(
                     space(Some(e), dt, floor, &start_base, free, &start[9..], &build),
                     settings,
                     iters,
+                    Some(dead.clone()),
                 )
             };
             let mut c = fit_from(&first, 15)?;
@@ -429,6 +442,7 @@ pub fn diagnose(
         space(Some(e), signals[0].dt, threshold, &start_base, free, &theta_train[9..], &build),
         settings,
         8,
+        None,
     )?;
     let model = build(&aug.theta);
     let aug_base: Params = aug.theta[..9].try_into().expect("nine");
@@ -517,6 +531,7 @@ mod tests {
             space(Some(e), signals[0].dt, 0.0, &base, &free, &[0.15, 0.05], &build),
             &settings,
             60,
+            None,
         )
         .unwrap();
         assert!(at_noise_floor(fit.cost_per_sample, fit.samples), "cost {}", fit.cost_per_sample);

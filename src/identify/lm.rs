@@ -63,6 +63,22 @@ pub struct LevenbergMarquardt {
     lambda: f64,
     nu: f64,
     converged: Option<&'static str>,
+    /// The caller's test of an accepted point: true ends the fit there.
+    stop: Option<Stop>,
+}
+
+/// A test of the parameters after each accepted step, ending the fit when it holds (a
+/// fit gone where its result is of no use).
+#[derive(Clone)]
+pub struct Stop(pub std::sync::Arc<StopTest>);
+
+/// The test a [`Stop`] holds.
+pub type StopTest = dyn Fn(&DVector<f64>) -> bool + Send + Sync;
+
+impl std::fmt::Debug for Stop {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Stop(..)")
+    }
 }
 
 impl Default for LevenbergMarquardt {
@@ -81,6 +97,7 @@ impl LevenbergMarquardt {
             lambda: 1e-3,
             nu: 2.0,
             converged: None,
+            stop: None,
         }
     }
     /// Relative cost decrease below which the fit has converged, in (0, 1).
@@ -108,6 +125,11 @@ impl LevenbergMarquardt {
         }
         self.atol = atol;
         Ok(self)
+    }
+    /// End the fit at the first accepted point where `stop` holds.
+    pub fn with_stop(mut self, stop: Stop) -> Self {
+        self.stop = Some(stop);
+        self
     }
     /// Initial damping, relative to the diagonal of J'J (Marquardt's scaling), positive.
     pub fn with_lambda(mut self, lambda: f64) -> Result<Self, Error> {
@@ -195,6 +217,9 @@ where
                 if (cost - cost_new) <= self.ftol * cost || cost - cost_new <= self.atol {
                     self.converged = Some("cost");
                 }
+                if self.stop.as_ref().is_some_and(|s| (s.0)(&p_new)) {
+                    self.converged = Some("stopped");
+                }
                 return Ok((state.param(p_new).residuals(r_new).cost(cost_new), None));
             }
             self.lambda *= self.nu;
@@ -208,6 +233,9 @@ where
         match self.converged {
             Some("no decrease") => TerminationStatus::Terminated(TerminationReason::SolverExit(
                 "no step decreases the cost (a local minimum or a noisy cost)".into(),
+            )),
+            Some("stopped") => TerminationStatus::Terminated(TerminationReason::SolverExit(
+                "stopped by the caller's test".into(),
             )),
             Some(_) => TerminationStatus::Terminated(TerminationReason::SolverConverged),
             None => TerminationStatus::NotTerminated,
@@ -269,6 +297,27 @@ mod tests {
         // Near the minimum the cost falls quadratically: what is left is below the last gain.
         assert!(loose.state.get_best_cost() < 1e-6, "{}", loose.state.get_best_cost());
         assert!(LevenbergMarquardt::new().with_atol(-1.0).is_err());
+    }
+
+    /// A stop test ends the fit at the first accepted point where it holds.
+    #[test]
+    fn a_stop_test_ends_the_fit_where_it_holds() {
+        let stop = Stop(std::sync::Arc::new(|p: &DVector<f64>| p[0] > 0.0));
+        let res = Executor::new(Rosenbrock, LevenbergMarquardt::new().with_stop(stop))
+            .configure(|s| s.param(DVector::from_vec(vec![-1.2, 1.0])).max_iters(200))
+            .run()
+            .unwrap();
+        let p = res.state.best_param.clone().unwrap();
+        let free = Executor::new(Rosenbrock, LevenbergMarquardt::new())
+            .configure(|s| s.param(DVector::from_vec(vec![-1.2, 1.0])).max_iters(200))
+            .run()
+            .unwrap();
+        assert!(p[0] > 0.0 && (p[0] - 1.0).abs() > 1e-3, "{p}");
+        assert!(res.state.get_iter() < free.state.get_iter());
+        assert!(matches!(
+            res.state.termination_status,
+            TerminationStatus::Terminated(TerminationReason::SolverExit(_))
+        ));
     }
 
     #[test]

@@ -372,4 +372,3 @@ fn sliding_distance(
     }
     s
 }
-

@@ -18,7 +18,7 @@
 
 use super::belt_model;
 use super::fit::{Fit, Params};
-use super::lm::LevenbergMarquardt;
+use super::lm::{LevenbergMarquardt, Stop};
 use super::reconstruct::Signals;
 use super::stick::{restick, stuck_state};
 use crate::error::Result;
@@ -381,15 +381,20 @@ pub struct Space<'a> {
 
 impl Space<'_> {
     pub(crate) fn params(&self, z: &DVector<f64>) -> Vec<f64> {
-        let mut p = self.theta.clone();
-        for (k, &i) in self.free.iter().enumerate() {
-            p[i] = self.transform[i].value(z[k]);
-        }
-        p
+        placed(&self.theta, &self.free, &self.transform, z)
     }
     pub(crate) fn z0(&self) -> DVector<f64> {
         DVector::from_iterator(self.free.len(), self.free.iter().map(|&i| self.transform[i].z(self.theta[i])))
     }
+}
+
+/// `theta` with its `free` entries set from the fitted coordinates `z`.
+fn placed(theta: &[f64], free: &[usize], transform: &[Transform], z: &DVector<f64>) -> Vec<f64> {
+    let mut p = theta.to_vec();
+    for (k, &i) in free.iter().enumerate() {
+        p[i] = transform[i].value(z[k]);
+    }
+    p
 }
 
 /// The outer problem over the free parameters of a [`Space`].
@@ -516,12 +521,17 @@ pub struct OeFit {
     pub jacobian: DMatrix<f64>,
 }
 
-/// Fit the free parameters of `space` to the segments by output error.
+/// A test of the full parameter vector after each accepted step of a fit: true ends it.
+pub(crate) type ThetaStop = std::sync::Arc<dyn Fn(&[f64]) -> bool + Send + Sync>;
+
+/// Fit the free parameters of `space` to the segments by output error, ending early at
+/// a point where `stop` holds.
 pub(crate) fn fit_output_error(
     segs: &[Segment],
     space: Space,
     settings: &Settings,
     max_iters: u64,
+    stop: Option<ThetaStop>,
 ) -> Result<OeFit> {
     let samples: usize = segs.iter().map(|s| s.x.len()).sum();
     let z0 = space.z0();
@@ -532,8 +542,15 @@ pub(crate) fn fit_output_error(
         nuis: Mutex::new(segs.iter().map(|s| s.start).collect()),
         last: Mutex::new(None),
     };
-    let solver =
+    let mut solver =
         LevenbergMarquardt::new().with_ftol(1e-8).and_then(|s| s.with_atol(OUTER_ATOL)).expect("valid");
+    if let Some(stop) = stop {
+        let (theta, free, transform) =
+            (outer.space.theta.clone(), outer.space.free.clone(), outer.space.transform.clone());
+        solver = solver.with_stop(Stop(std::sync::Arc::new(move |z: &DVector<f64>| {
+            stop(&placed(&theta, &free, &transform, z))
+        })));
+    }
     let res = Executor::new(outer, solver)
         .configure(|s| s.param(z0.clone()).max_iters(max_iters))
         .run()
@@ -627,7 +644,7 @@ pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settin
         build: &build,
     };
     let cost_before = segments_cost(&build(&start.params), &segs, settings);
-    let oe = fit_output_error(&segs, space, settings, 60).map_err(|e| match e {
+    let oe = fit_output_error(&segs, space, settings, 60, None).map_err(|e| match e {
         crate::Error::Usage(m) => data_error(m),
         e => e,
     })?;
