@@ -19,6 +19,10 @@
 //! `fade` d; `belt_speed_ripple` eps; `pivot_friction` Fp. Controls are the SI rig
 //! without any effect (`si_pos.toml` and `si_neg.toml` in turn).
 //!
+//! `--keep DIR` copies the recording and rig file of every miss into DIR (named by
+//! effect, size and seed), and `--only EFFECT:SIZE:SEED` runs that one case (writing
+//! its files into DIR too) and prints what was selected: a miss can be looked at alone.
+//!
 //! Cells are run realisation by realisation (every cell gets its first realisation
 //! before any gets its second), so a run stopped by its time budget leaves every cell
 //! with about the same count. A cell stops once it can no longer reach 9 of `reps`
@@ -107,6 +111,8 @@ fn main() {
         .split(',')
         .map(|s| s.parse().expect("sizes are numbers"))
         .collect();
+    let keep: String = arg(&args, "--keep", String::new());
+    let only: String = arg(&args, "--only", String::new());
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     // The SI rig's constants, without its per-recording entries.
     let rig_text: String = std::fs::read_to_string(root.join("fixtures/models/si_rig.toml"))
@@ -117,6 +123,29 @@ fn main() {
         .to_string();
     let dir = std::env::temp_dir().join(format!("frictionid-sweep-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
+    let kept = |effect: Option<&str>, size: f64, seed: u64, rec: &Path, rig: &Path| {
+        if keep.is_empty() {
+            return;
+        }
+        let stem = format!("{}_x{size}_seed{seed}", effect.unwrap_or("control"));
+        std::fs::create_dir_all(&keep).expect("the --keep folder");
+        std::fs::copy(rec, Path::new(&keep).join(format!("{stem}.csv"))).expect("copy the recording");
+        std::fs::copy(rig, Path::new(&keep).join(format!("{stem}.toml"))).expect("copy the rig file");
+    };
+    if !only.is_empty() {
+        let parts: Vec<&str> = only.split(':').collect();
+        let [effect, size, seed] = parts[..] else { panic!("--only EFFECT:SIZE:SEED") };
+        let (size, seed): (f64, u64) = (size.parse().expect("a size"), seed.parse().expect("a seed"));
+        let model = scaled(root, effect, size);
+        let v_b = v_b_of(root, &format!("fixtures/models/effect_{effect}.toml"));
+        let (rec, rig) = record(&model, v_b, seed, &dir, &rig_text);
+        kept(Some(effect), size, seed, &rec, &rig);
+        let opts = Options { recordings: vec![rec], rig, stage: Stage::OutputError, diagnose: true };
+        let selected = identify(&opts, &mut |_| {}).map(|id| id.diagnosis.and_then(|d| d.selected));
+        println!("{effect} x{size} seed {seed}: selected {selected:?}");
+        let _ = std::fs::remove_dir_all(&dir);
+        return;
+    }
     let need = (9 * reps).div_ceil(10);
     let mut cells: Vec<Cell> = std::iter::once((None, 0.0))
         .chain(EFFECTS.iter().flat_map(|e| sizes.iter().map(move |&k| (Some(*e), k))))
@@ -172,6 +201,7 @@ fn main() {
             if selected.as_deref() == cell.effect {
                 cell.found += 1;
             } else {
+                kept(cell.effect, cell.size, seed, &opts.recordings[0], &opts.rig);
                 cell.said.push(selected.unwrap_or_else(|| "none".into()));
             }
             eprintln!(

@@ -12,9 +12,13 @@
 //!    (its parameters and the base's, jointly) on the first two thirds of every
 //!    recording, and scored on the held-out last third. It is selected only if it beats
 //!    the base model, refitted on the same part, on both counts: BIC lower by more than
-//!    [`BIC_MARGIN`] (Kass and Raftery's "very strong" evidence), and a held-out cost
-//!    lower by more than three standard deviations of that cost under the noise alone
-//!    (`3 sqrt(2 / N)` relative, N the held-out residuals). Else: none. The first
+//!    [`BIC_MARGIN`] (Kass and Raftery's "very strong" evidence; the Gaussian likelihood
+//!    with its variance fitted, so that a base off its noise floor counts its misfit as
+//!    noise), and a held-out cost lower by more than three standard deviations of that
+//!    cost under the noise alone (`3 sqrt(2 / N)` relative, N the held-out residuals).
+//!    Else: none. A candidate that passes is also held against its own base parameters
+//!    without the effect: where the base alone does better there than the base fit did,
+//!    the base is refitted from there and every candidate scored against it. The first
 //!    candidate that passes at the noise floor ends the search.
 //! 3. **Refit and second round.** The selected effect is refitted on all data; the
 //!    augmented model's residuals are screened again to say whether anything is left.
@@ -189,6 +193,16 @@ fn at_noise_floor(cost: f64, samples: usize) -> bool {
 /// The effect a round selects (its index in the library) and its fitted parameter vector.
 type Chosen = Option<(usize, Vec<f64>)>;
 
+/// The candidate that leads a round: its index among the signatures, its BIC (less the
+/// constant a better base would move every candidate's by alike), its held-out cost and
+/// its fitted parameters.
+struct Leader {
+    k: usize,
+    criterion: f64,
+    held: f64,
+    theta: Vec<f64>,
+}
+
 /// One round: screen, fit the strongest candidates, select by BIC and held-out error.
 #[allow(clippy::too_many_arguments)]
 fn round(
@@ -232,7 +246,10 @@ fn round(
     if !misfit {
         order.truncate(MAX_FITTED);
     }
-    let mut best: Option<(usize, f64, Vec<f64>)> = None;
+    let mut best: Option<Leader> = None;
+    let mut base_scores = None;
+    // Each fitted candidate's BIC and held-out cost, scored against the final base below.
+    let mut scored: Vec<Option<(f64, f64)>> = vec![None; sigs.len()];
     if !order.is_empty() && base_effect.is_none() {
         let (segs, _) = refine::fittable_segments(signals, free);
         let (train, test): (Vec<_>, Vec<_>) = segs.into_iter().partition(|s| s.position < 2.0 / 3.0);
@@ -250,7 +267,7 @@ fn round(
         let data_start = fit::start(&all_observations(signals, rig), base);
         let none = Family { rig, effect: None };
         let build0 = |t: &[f64]| none.build(t);
-        let b = refine::fit_output_error(
+        let mut b = refine::fit_output_error(
             &train,
             space(None, dt, floor, base, free, &[], &build0),
             settings,
@@ -258,8 +275,13 @@ fn round(
             None,
         )?;
         let n_train = 2.0 * b.samples as f64;
+        // BIC of a Gaussian likelihood with the variance fitted too, N ln(ssr / N), less
+        // the constant: at the noise floor its differences are those of chi-square; off
+        // it, the misfit the base leaves counts as noise, so that a gain a base far from
+        // its data would make with any extra freedom is not taken for an effect.
+        let bic = |ssr: f64| n_train * ssr.ln();
         let test_samples: usize = test.iter().map(|s| s.x.len()).sum();
-        let held_b = refine::segments_cost(&build0(&b.theta), &test, settings);
+        let mut held_b = refine::segments_cost(&build0(&b.theta), &test, settings);
         let margin = 3.0 * (2.0f64 / (2.0 * test_samples as f64)).sqrt();
         for (rank, &k) in order.iter().enumerate() {
             // A leader that passed with a signature at least twice the next one's
@@ -357,8 +379,39 @@ fn round(
                 }
             }
             let extra = e.params().len() as f64 - e.replaces().len() as f64;
-            let dbic = (c.ssr - b.ssr) + extra * n_train.ln();
-            let gain = (held_b - held_c) / held_b;
+            // The candidate's BIC less the base's: its criterion less the base's.
+            let criterion = bic(c.ssr) + extra * n_train.ln();
+            let bounded = e.transforms(dt).iter().enumerate().any(|(j, t)| t.at_bound(c.theta[9 + j]));
+            let passes = |b: &OeFit, held_b: f64| {
+                !bounded && criterion - bic(b.ssr) < -BIC_MARGIN && (held_b - held_c) / held_b > margin
+            };
+            // A candidate that passes is checked against the base it may have found: its
+            // base parameters without the effect. A joint fit can leave the base's valley
+            // for a better one that the base alone reaches too (a tiny pivot friction
+            // riding on a T- moved elsewhere); then the base is refitted from there, and
+            // every candidate is scored against the better base.
+            if passes(&b, held_b) {
+                let null: Params = c.theta[..9].try_into().expect("nine");
+                let ssr_null =
+                    2.0 * c.samples as f64 * refine::segments_cost(&build0(&null), &train, settings);
+                if ssr_null < b.ssr {
+                    let b2 = refine::fit_output_error(
+                        &train,
+                        space(None, dt, floor, &null, free, &[], &build0),
+                        settings,
+                        10,
+                        None,
+                    )?;
+                    if b2.ssr < b.ssr {
+                        b = b2;
+                        held_b = refine::segments_cost(&build0(&b.theta), &test, settings);
+                        best = best.filter(|l| {
+                            l.criterion - bic(b.ssr) < -BIC_MARGIN && (held_b - l.held) / held_b > margin
+                        });
+                    }
+                }
+            }
+            scored[k] = Some((criterion, held_c));
             let cand = &mut candidates[k];
             cand.fitted = true;
             cand.values = e
@@ -367,20 +420,12 @@ fn round(
                 .enumerate()
                 .map(|(j, p)| (p.name.to_string(), c.theta[9 + j], c.stderr[9 + j]))
                 .collect();
-            cand.delta_bic = Some(dbic);
-            cand.heldout_gain = Some(gain);
             cand.heldout_margin = Some(margin);
-            cand.score = -dbic;
-            // An effect whose fit ended at the end of a parameter's range (a time
-            // constant at the sampling interval) was stopped by the range, not by the
-            // data: it stands in for something else and is not selected.
-            let bounded = e.transforms(dt).iter().enumerate().any(|(j, t)| t.at_bound(c.theta[9 + j]));
-            if !bounded
-                && dbic < -BIC_MARGIN
-                && gain > margin
-                && best.as_ref().is_none_or(|(_, s, _)| -dbic > *s)
-            {
-                best = Some((k, -dbic, c.theta.clone()));
+            // (An effect whose fit ended at the end of a parameter's range, a time
+            // constant at the sampling interval, was stopped by the range, not by the
+            // data: it stands in for something else and is not selected.)
+            if passes(&b, held_b) && best.as_ref().is_none_or(|l| criterion < l.criterion) {
+                best = Some(Leader { k, criterion, held: held_c, theta: c.theta.clone() });
                 // An effect that explains the recording, or predicts its held-out part,
                 // down to the noise leaves no other one anything to explain: the rest
                 // are not fitted.
@@ -389,12 +434,22 @@ fn round(
                 }
             }
         }
+        base_scores = Some((bic(b.ssr), held_b));
     }
-    let selected = best.as_ref().map(|(k, _, _)| candidates[*k].name.clone());
-    if let Some((k, _, _)) = &best {
-        candidates[*k].selected = true;
+    if let Some((b_bic, held_b)) = base_scores {
+        for (cand, (criterion, held)) in
+            candidates.iter_mut().zip(&scored).filter_map(|(c, s)| s.map(|s| (c, s)))
+        {
+            cand.delta_bic = Some(criterion - b_bic);
+            cand.heldout_gain = Some((held_b - held) / held_b);
+            cand.score = b_bic - criterion;
+        }
     }
-    let chosen = best.map(|(k, _, theta)| (sigs[k].0, theta));
+    let selected = best.as_ref().map(|l| candidates[l.k].name.clone());
+    if let Some(l) = &best {
+        candidates[l.k].selected = true;
+    }
+    let chosen = best.map(|l| (sigs[l.k].0, l.theta));
     Ok((
         Round { candidates, selected, friction_rmse: res.friction_rmse, breakaway_rmse: res.breakaway_rmse },
         chosen,

@@ -454,7 +454,11 @@ impl HybridSystem<DIM> for BeltSystem {
         let omega = ((r.k1 + r.k2) / r.m).sqrt();
         let len = self.f_scale / r.k1;
         let vel = (len * omega).max(self.v_b.abs());
-        [1.0 / omega, len, vel, len, vel, len, self.f_scale, f64::INFINITY, f64::INFINITY]
+        // The distance slid feeds back only through fade: without it, its error is of no
+        // consequence and must not choose the steps (else the distance a run starts from
+        // would change a fade-free trajectory at the integrator's tolerance).
+        let slid = if self.model.effects.fade.is_some() { len } else { f64::INFINITY };
+        [1.0 / omega, len, vel, len, vel, slid, self.f_scale, f64::INFINITY, f64::INFINITY]
     }
 
     fn describe(&self, mode: &Mode, x: &[f64; DIM]) -> String {
