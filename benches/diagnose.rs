@@ -2,8 +2,8 @@
 //! `cargo bench --bench diagnose`.
 //!
 //! Each recording of fixtures/models (the control and one per effect) is identified
-//! twice, with `--no-diagnose` and with the diagnosis, each timed over FRICTIONID_BENCH_REPS
-//! runs (default 1), shortest kept. Prints a markdown table: the two times, their ratio
+//! twice, with `--no-diagnose` and with the diagnosis, in turn FRICTIONID_BENCH_REPS times
+//! (default 1), the shortest of each kept. Prints a markdown table: the two times, their ratio
 //! (issue 4 asks for at most 3), and what the diagnosis selected.
 
 use frictionid::identify::{identify, Options, Stage};
@@ -33,18 +33,19 @@ fn main() {
                 stage: Stage::OutputError,
                 diagnose,
             };
-            let mut best = f64::INFINITY;
-            let mut selected = None;
-            for _ in 0..reps {
-                let t = Instant::now();
-                let id = identify(&opts, &mut |_| {}).expect("identify runs on the fixtures");
-                best = best.min(t.elapsed().as_secs_f64());
-                selected = id.diagnosis.and_then(|d| d.selected);
-            }
-            (best, selected)
+            let t = Instant::now();
+            let id = identify(&opts, &mut |_| {}).expect("identify runs on the fixtures");
+            (t.elapsed().as_secs_f64(), id.diagnosis.and_then(|d| d.selected))
         };
-        let (plain, _) = run(false);
-        let (full, selected) = run(true);
+        // The two runs alternate, so that a machine whose speed drifts (a shared host's
+        // does, by a third over minutes) slows both alike.
+        let (mut plain, mut full, mut selected) = (f64::INFINITY, f64::INFINITY, None);
+        for _ in 0..reps {
+            plain = plain.min(run(false).0);
+            let (t, s) = run(true);
+            full = full.min(t);
+            selected = s;
+        }
         worst = worst.max(full / plain);
         println!(
             "| `{}` | {plain:.2} | {full:.2} | {:.2} | {} |",

@@ -265,6 +265,12 @@ fn round(
             ));
         }
         let data_start = fit::start(&all_observations(signals, rig), base);
+        // The scoring fits (of the base and the candidates on the training part) need
+        // their BIC (below) to a hundredth of its margin, no more: a step gaining less
+        // than that of the cost, relatively, N ln(c / c') < 0.01 margin, ends them. (The
+        // selected effect's refit on all data is resolved as identify's is.)
+        let train_residuals = 2.0 * train.iter().map(|s| s.x.len()).sum::<usize>() as f64;
+        let score_ftol = 0.01 * BIC_MARGIN / train_residuals;
         let none = Family { rig, effect: None };
         let build0 = |t: &[f64]| none.build(t);
         let mut b = refine::fit_output_error(
@@ -272,6 +278,7 @@ fn round(
             space(None, dt, floor, base, free, &[], &build0),
             settings,
             10,
+            score_ftol,
             None,
         )?;
         let n_train = 2.0 * b.samples as f64;
@@ -346,6 +353,7 @@ fn round(
                     space(Some(e), dt, floor, &start_base, free, &start[9..], &build),
                     settings,
                     iters,
+                    score_ftol,
                     Some(dead.clone()),
                 )
             };
@@ -400,6 +408,7 @@ fn round(
                         space(None, dt, floor, &null, free, &[], &build0),
                         settings,
                         10,
+                        score_ftol,
                         None,
                     )?;
                     if b2.ssr < b.ssr {
@@ -497,6 +506,7 @@ pub fn diagnose(
         space(Some(e), signals[0].dt, threshold, &start_base, free, &theta_train[9..], &build),
         settings,
         8,
+        refine::FTOL,
         None,
     )?;
     let model = build(&aug.theta);
@@ -586,6 +596,7 @@ mod tests {
             space(Some(e), signals[0].dt, 0.0, &base, &free, &[0.15, 0.05], &build),
             &settings,
             60,
+            refine::FTOL,
             None,
         )
         .unwrap();

@@ -524,13 +524,19 @@ pub struct OeFit {
 /// A test of the full parameter vector after each accepted step of a fit: true ends it.
 pub(crate) type ThetaStop = std::sync::Arc<dyn Fn(&[f64]) -> bool + Send + Sync>;
 
-/// Fit the free parameters of `space` to the segments by output error, ending early at
-/// a point where `stop` holds.
+/// The relative cost decrease that ends a fit whose result is the model itself (with
+/// [`OUTER_ATOL`]): far below what the noise resolves.
+pub(crate) const FTOL: f64 = 1e-8;
+
+/// Fit the free parameters of `space` to the segments by output error, until a step
+/// gains less than `ftol` of the cost or [`OUTER_ATOL`], ending early at a point where
+/// `stop` holds.
 pub(crate) fn fit_output_error(
     segs: &[Segment],
     space: Space,
     settings: &Settings,
     max_iters: u64,
+    ftol: f64,
     stop: Option<ThetaStop>,
 ) -> Result<OeFit> {
     let samples: usize = segs.iter().map(|s| s.x.len()).sum();
@@ -543,7 +549,7 @@ pub(crate) fn fit_output_error(
         last: Mutex::new(None),
     };
     let mut solver =
-        LevenbergMarquardt::new().with_ftol(1e-8).and_then(|s| s.with_atol(OUTER_ATOL)).expect("valid");
+        LevenbergMarquardt::new().with_ftol(ftol).and_then(|s| s.with_atol(OUTER_ATOL)).expect("valid");
     if let Some(stop) = stop {
         let (theta, free, transform) =
             (outer.space.theta.clone(), outer.space.free.clone(), outer.space.transform.clone());
@@ -644,7 +650,7 @@ pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settin
         build: &build,
     };
     let cost_before = segments_cost(&build(&start.params), &segs, settings);
-    let oe = fit_output_error(&segs, space, settings, 60, None).map_err(|e| match e {
+    let oe = fit_output_error(&segs, space, settings, 60, FTOL, None).map_err(|e| match e {
         crate::Error::Usage(m) => data_error(m),
         e => e,
     })?;
