@@ -26,11 +26,13 @@ pub struct Signature {
     pub z: f64,
     pub detail: String,
     pub start: Vec<f64>,
+    /// Whether the residuals held what the test needs (else z is 0 and says nothing).
+    pub measured: bool,
 }
 
 impl Signature {
     fn none(why: &str, start: Vec<f64>) -> Signature {
-        Signature { z: 0.0, detail: why.into(), start }
+        Signature { z: 0.0, detail: why.into(), start, measured: false }
     }
 }
 
@@ -127,6 +129,7 @@ impl Effect for StribeckEffect {
                 z: z.abs(),
                 detail: format!("curvature of the T+ residual: {b:.3e} N s^2/m^2 (z = {z:.1})"),
                 start,
+                measured: true,
             },
             None => Signature::none("too few T+ samples", start),
         }
@@ -178,6 +181,7 @@ impl Effect for DwellEffect {
                     z,
                     detail: format!("breakaway force against ln(stick time): {c:.3e} N (z = {z:.1})"),
                     start: vec![g.clamp(0.01, 2.0), tau0],
+                    measured: true,
                 }
             }
             None => Signature::none("breakaways do not vary", start),
@@ -213,6 +217,7 @@ impl Effect for MemoryEffect {
                 z,
                 detail: format!("slip residual against T'(u) a: lag {tau:.3e} s (z = {z:.1})"),
                 start: vec![tau.abs().clamp(10.0 * r.dt, 1.0)],
+                measured: true,
             },
             None => Signature::none("too few slip samples", vec![10.0 * r.dt]),
         }
@@ -252,6 +257,7 @@ impl Effect for FadeEffect {
                         -c, -z
                     ),
                     start: vec![(-c).clamp(0.02, 0.9), smax],
+                    measured: true,
                 }
             }
             None => Signature::none("too few slip samples", vec![0.1, smax]),
@@ -372,6 +378,7 @@ impl Effect for RippleEffect {
                 "spectral line in the stick-phase displacement at {f:.3} Hz, amplitude {amp:.3e} m, eps {eps:.3} (z = {z:.1})"
             ),
             start: vec![eps, f, psi],
+                measured: true,
         }
     }
 }
@@ -398,6 +405,7 @@ impl Effect for PivotEffect {
                 z,
                 detail: format!("angle-body residual against -sgn(w): {fp:.3e} N (z = {z:.1})"),
                 start: vec![fp.abs().max(1e-6)],
+                measured: true,
             },
             None => Signature::none("too few samples", vec![1e-3]),
         }

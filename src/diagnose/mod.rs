@@ -6,8 +6,9 @@
 //!    (one every derivative window plus guard band, so that neighbouring samples, which
 //!    the filters correlate, do not count twice). An effect whose z exceeds
 //!    [`Z_SCREEN`] becomes a candidate. A base model off its noise floor makes every
-//!    signature present a candidate, the strongest on either the refined base or the
-//!    equation-error one first (each may have absorbed the effect in its own way).
+//!    signature that could be measured a candidate, the strongest on either the refined
+//!    base or the equation-error one first (each may have absorbed the effect in its own
+//!    way).
 //! 2. **Scoring.** Each candidate is fitted on top of the base model by output error
 //!    (its parameters and the base's, jointly) on the first two thirds of every
 //!    recording, and scored on the held-out last third. It is selected only if it beats
@@ -226,7 +227,7 @@ fn round(
     let mut candidates: Vec<Candidate> =
         sigs.iter().map(|(i, s)| Candidate::screened(lib[*i].name(), s.z, s.detail.clone())).collect();
     // Candidates: signatures above the screen, or, when the base model does not reach
-    // the noise floor, the strongest signatures whatever their z.
+    // the noise floor, every signature measured, whatever its z.
     let misfit = misfit.is_some_and(|(cost, n)| !at_noise_floor(cost, n));
     // The same signatures on the refinement's start, the equation-error fit: a base
     // that may have absorbed an effect differently (or not at all).
@@ -236,12 +237,14 @@ fn round(
         Some(_) => (sigs.clone(), res.clone()),
     };
     // A base model off its noise floor has a residual dominated by what it lacks, and
-    // the z-scores on it (which take the residual for white noise) no longer rank the
-    // signatures: then every signature present on either base is a candidate, strongest
-    // first, and the search ends at the first that explains the recording.
+    // the z-scores on it (which take the residual for white noise) neither rank nor
+    // screen the signatures (a lag of the wrong sign, where the base absorbed it): then
+    // every effect whose signature could be measured on either base is a candidate,
+    // strongest first, and the search ends at the first that explains the recording.
     let strength = |k: usize| if misfit { sigs[k].1.z.max(sigs_u[k].1.z) } else { sigs[k].1.z };
-    let mut order: Vec<usize> =
-        (0..sigs.len()).filter(|&k| strength(k) > if misfit { 0.0 } else { Z_SCREEN }).collect();
+    let present =
+        |k: usize| if misfit { sigs[k].1.measured || sigs_u[k].1.measured } else { strength(k) > Z_SCREEN };
+    let mut order: Vec<usize> = (0..sigs.len()).filter(|&k| present(k)).collect();
     order.sort_by(|&a, &b| strength(b).total_cmp(&strength(a)));
     if !misfit {
         order.truncate(MAX_FITTED);
