@@ -517,6 +517,8 @@ pub struct OeFit {
     pub chi2: f64,
     pub samples: usize,
     pub iterations: u64,
+    /// Whether the fit stopped at its iteration cap, before its convergence tests held.
+    pub capped: bool,
     /// The Jacobian in the transformed free parameters, for the uncertainty.
     pub jacobian: DMatrix<f64>,
 }
@@ -562,6 +564,8 @@ pub(crate) fn fit_output_error(
         .run()
         .map_err(|e| crate::Error::Usage(format!("the output-error fit failed: {e}")))?;
     let iterations = res.state.get_iter();
+    let capped = res.state.termination_status
+        == argmin::core::TerminationStatus::Terminated(argmin::core::TerminationReason::MaxItersReached);
     let z = res.state.get_best_param().cloned().unwrap_or(z0);
     let outer = res.problem.problem.expect("the problem comes back");
     let r = outer.apply(&z).map_err(|e| crate::Error::Usage(e.to_string()))?;
@@ -584,6 +588,7 @@ pub(crate) fn fit_output_error(
         chi2,
         samples,
         iterations,
+        capped,
         jacobian,
     })
 }
@@ -672,6 +677,11 @@ pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settin
     if dropped > 0 {
         warnings.push(format!(
             "{dropped} cycle(s) left out of the output-error refinement: they reverse into a branch the data do not identify"
+        ));
+    }
+    if oe.capped {
+        warnings.push(format!(
+            "the output-error refinement stopped at its cap of {iterations} iterations before its convergence tests held: the parameters may still be off their optimum"
         ));
     }
     let fit =
