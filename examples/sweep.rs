@@ -20,8 +20,9 @@
 //! without any effect (`si_pos.toml` and `si_neg.toml` in turn).
 //!
 //! `--keep DIR` copies the recording and rig file of every miss into DIR (named by
-//! effect, size and seed), and `--only EFFECT:SIZE:SEED` runs that one case (writing
-//! its files into DIR too) and prints what was selected: a miss can be looked at alone.
+//! effect, size and seed), and `--only EFFECT:SIZE:SEED` (EFFECT `control` for the
+//! controls) runs that one case (its files into DIR when `--keep` is given too) and
+//! prints what was selected: a miss can be looked at alone.
 //!
 //! Cells are run realisation by realisation (every cell gets its first realisation
 //! before any gets its second), so a run stopped by its time budget leaves every cell
@@ -70,6 +71,14 @@ fn scaled(root: &Path, effect: &str, k: f64) -> BeltModel {
         other => panic!("unknown effect {other}"),
     }
     m
+}
+
+/// The control of realisation `seed`: the SI rig without any effect, `si_pos` and
+/// `si_neg` in turn.
+fn control(root: &Path, seed: u64) -> (BeltModel, f64) {
+    let file = if seed % 2 == 0 { "fixtures/models/si_pos.toml" } else { "fixtures/models/si_neg.toml" };
+    let Model::Belt(m) = read_model(&root.join(file)).expect("control model").model else { panic!("belt") };
+    (m, v_b_of(root, file))
 }
 
 fn v_b_of(root: &Path, file: &str) -> f64 {
@@ -136,10 +145,13 @@ fn main() {
         let parts: Vec<&str> = only.split(':').collect();
         let [effect, size, seed] = parts[..] else { panic!("--only EFFECT:SIZE:SEED") };
         let (size, seed): (f64, u64) = (size.parse().expect("a size"), seed.parse().expect("a seed"));
-        let model = scaled(root, effect, size);
-        let v_b = v_b_of(root, &format!("fixtures/models/effect_{effect}.toml"));
+        let (model, v_b) = if effect == "control" {
+            control(root, seed)
+        } else {
+            (scaled(root, effect, size), v_b_of(root, &format!("fixtures/models/effect_{effect}.toml")))
+        };
         let (rec, rig) = record(&model, v_b, seed, &dir, &rig_text);
-        kept(Some(effect), size, seed, &rec, &rig);
+        kept(Some(effect).filter(|e| *e != "control"), size, seed, &rec, &rig);
         let opts = Options { recordings: vec![rec], rig, stage: Stage::OutputError, diagnose: true };
         let selected = identify(&opts, &mut |_| {}).map(|id| id.diagnosis.and_then(|d| d.selected));
         println!("{effect} x{size} seed {seed}: selected {selected:?}");
@@ -172,17 +184,7 @@ fn main() {
             }
             let seed = 1000 + r as u64;
             let (model, v_b) = match cells[c].effect {
-                None => {
-                    let file = if r % 2 == 0 {
-                        "fixtures/models/si_pos.toml"
-                    } else {
-                        "fixtures/models/si_neg.toml"
-                    };
-                    let Model::Belt(m) = read_model(&root.join(file)).expect("control model").model else {
-                        panic!("belt")
-                    };
-                    (m, v_b_of(root, file))
-                }
+                None => control(root, seed),
                 Some(e) => (
                     scaled(root, e, cells[c].size),
                     v_b_of(root, &format!("fixtures/models/effect_{e}.toml")),

@@ -378,7 +378,7 @@ impl Effect for RippleEffect {
                 "spectral line in the stick-phase displacement at {f:.3} Hz, amplitude {amp:.3e} m, eps {eps:.3} (z = {z:.1})"
             ),
             start: vec![eps, f, psi],
-                measured: true,
+            measured: true,
         }
     }
 }

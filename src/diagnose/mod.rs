@@ -43,7 +43,7 @@ pub const Z_SCREEN: f64 = 3.0;
 /// BIC decrease an effect must bring.
 pub const BIC_MARGIN: f64 = 10.0;
 /// Candidates fitted per round, strongest signatures first, when the base model is at
-/// its noise floor (otherwise every signature present is fitted, see [`round`]).
+/// its noise floor (otherwise every signature measured is fitted, see [`round`]).
 const MAX_FITTED: usize = 2;
 
 /// One candidate's scores.
@@ -56,7 +56,8 @@ pub struct Candidate {
     pub fitted: bool,
     /// Fitted values of the effect's parameters with standard errors (name, value, se).
     pub values: Vec<(String, f64, f64)>,
-    /// BIC of the augmented fit minus the base fit (negative: better).
+    /// BIC of the augmented fit minus the base fit (negative: better), against the final
+    /// base of the round (refitted from a candidate's own base where that did better).
     pub delta_bic: Option<f64>,
     /// Relative decrease of the held-out cost, and the margin it had to clear.
     pub heldout_gain: Option<f64>,
@@ -194,14 +195,24 @@ fn at_noise_floor(cost: f64, samples: usize) -> bool {
 /// The effect a round selects (its index in the library) and its fitted parameter vector.
 type Chosen = Option<(usize, Vec<f64>)>;
 
-/// The candidate that leads a round: its index among the signatures, its BIC (less the
-/// constant a better base would move every candidate's by alike), its held-out cost and
-/// its fitted parameters.
-struct Leader {
-    k: usize,
+/// A fitted candidate's scores: its BIC (up to a constant common to all fits, and
+/// independent of the base), its held-out cost, whether an effect parameter ended at the
+/// end of its range, and its fitted parameters.
+struct Scored {
     criterion: f64,
     held: f64,
+    bounded: bool,
     theta: Vec<f64>,
+}
+
+/// Whether a candidate beats a base of BIC `base_bic` and held-out cost `held_b` on both
+/// counts. (An effect whose fit ended at the end of a parameter's range, a time constant
+/// at the sampling interval, was stopped by the range, not by the data: it stands in for
+/// something else and is not selected.)
+fn passes(c: &Scored, base_bic: f64, held_b: f64, margin: f64) -> bool {
+    !c.bounded
+        && c.criterion - base_bic < -BIC_MARGIN
+        && (held_b - c.held) / held_b.max(f64::MIN_POSITIVE) > margin
 }
 
 /// One round: screen, fit the strongest candidates, select by BIC and held-out error.
@@ -249,10 +260,9 @@ fn round(
     if !misfit {
         order.truncate(MAX_FITTED);
     }
-    let mut best: Option<Leader> = None;
+    // Each fitted candidate's scores, held against the final base below.
+    let mut scored: Vec<Option<Scored>> = (0..sigs.len()).map(|_| None).collect();
     let mut base_scores = None;
-    // Each fitted candidate's BIC and held-out cost, scored against the final base below.
-    let mut scored: Vec<Option<(f64, f64)>> = vec![None; sigs.len()];
     if !order.is_empty() && base_effect.is_none() {
         let (segs, _) = refine::fittable_segments(signals, free);
         let (train, test): (Vec<_>, Vec<_>) = segs.into_iter().partition(|s| s.position < 2.0 / 3.0);
@@ -272,8 +282,8 @@ fn round(
         // their BIC (below) to a hundredth of its margin, no more: a step gaining less
         // than that of the cost, relatively, N ln(c / c') < 0.01 margin, ends them. (The
         // selected effect's refit on all data is resolved as identify's is.)
-        let train_residuals = 2.0 * train.iter().map(|s| s.x.len()).sum::<usize>() as f64;
-        let score_ftol = 0.01 * BIC_MARGIN / train_residuals;
+        let n_train = 2.0 * train.iter().map(|s| s.x.len()).sum::<usize>() as f64;
+        let score_ftol = 0.01 * BIC_MARGIN / n_train;
         let none = Family { rig, effect: None };
         let build0 = |t: &[f64]| none.build(t);
         let mut b = refine::fit_output_error(
@@ -284,19 +294,20 @@ fn round(
             score_ftol,
             None,
         )?;
-        let n_train = 2.0 * b.samples as f64;
         // BIC of a Gaussian likelihood with the variance fitted too, N ln(ssr / N), less
-        // the constant: at the noise floor its differences are those of chi-square; off
-        // it, the misfit the base leaves counts as noise, so that a gain a base far from
-        // its data would make with any extra freedom is not taken for an effect.
-        let bic = |ssr: f64| n_train * ssr.ln();
+        // a constant: to first order, at a cost of 1 per sample, the chi-square
+        // difference; independent of the noise scale the recording's estimate gives; and
+        // off the floor the misfit the base leaves counts as noise, so that a gain a base
+        // far from its data would make with any extra freedom is not taken for an effect.
+        let bic = |ssr: f64| n_train * ssr.max(f64::MIN_POSITIVE).ln();
         let test_samples: usize = test.iter().map(|s| s.x.len()).sum();
         let mut held_b = refine::segments_cost(&build0(&b.theta), &test, settings);
         let margin = 3.0 * (2.0f64 / (2.0 * test_samples as f64)).sqrt();
         for (rank, &k) in order.iter().enumerate() {
             // A leader that passed with a signature at least twice the next one's
             // stands (when the z-scores rank at all): the weaker ones are not fitted.
-            if !misfit && rank > 0 && best.is_some() && sigs[order[0]].1.z >= 2.0 * sigs[k].1.z {
+            let led = scored.iter().flatten().any(|c| passes(c, bic(b.ssr), held_b, margin));
+            if !misfit && rank > 0 && led && sigs[order[0]].1.z >= 2.0 * sigs[k].1.z {
                 break;
             }
             let (li, sig) = &sigs[k];
@@ -309,7 +320,10 @@ fn round(
             // each read from that base's residuals, and the equation-error fit of base
             // and effect together from the data's own start. The start the training
             // data like best, then the fit from there.
-            let ((on, sig), (other, sig_other)) = if sigs_u[k].1.z > sig.z {
+            // (A signature measured on one base only is read there.)
+            let (zu, zr) = (&sigs_u[k].1, sig);
+            let on_unrefined = if zu.measured != zr.measured { zu.measured } else { zu.z > zr.z };
+            let ((on, sig), (other, sig_other)) = if on_unrefined {
                 ((&unrefined[..], &sigs_u[k].1), (&b.theta[..9], sig))
             } else {
                 ((&b.theta[..9], sig), (&unrefined[..], &sigs_u[k].1))
@@ -325,13 +339,17 @@ fn round(
             }
             let law_start =
                 law::fit_law(&space(Some(e), dt, floor, &law_base, free, &sig.start, &build), signals, 100);
+            // An effect parameter at the end of its range.
+            let transforms = e.transforms(dt);
+            let dead: refine::ThetaStop = std::sync::Arc::new(move |theta: &[f64]| {
+                transforms.iter().enumerate().any(|(j, t)| t.at_bound(theta[9 + j]))
+            });
             // A start with a free parameter at the end of its range (an amplitude the
             // equation-error fit drove to zero) has no derivative there and cannot leave
             // it: it is taken only where no other start is left.
             let live = |theta: &[f64]| {
                 // (The velocity constants are lifted off zero by `space`.)
-                (0..9).all(|i| !free[i] || [2, 6, 7].contains(&i) || theta[i] > 1e-30)
-                    && e.transforms(dt).iter().enumerate().all(|(j, t)| !t.at_bound(theta[9 + j]))
+                (0..9).all(|i| !free[i] || [2, 6, 7].contains(&i) || theta[i] > 1e-30) && !dead(theta)
             };
             let best_live = |mut starts: Vec<(f64, Vec<f64>)>| {
                 if starts.iter().any(|s| live(&s.1)) {
@@ -343,12 +361,8 @@ fn round(
             starts.push(score(law_start));
             let first = best_live(starts).expect("the law start at least");
             // A fit that drives an effect parameter to the end of its range is ended
-            // there: such a candidate is not selected (below), and a parameter out there
-            // has no gradient to come back with (e^-15 of its slope).
-            let transforms = e.transforms(dt);
-            let dead: refine::ThetaStop = std::sync::Arc::new(move |theta: &[f64]| {
-                transforms.iter().enumerate().any(|(j, t)| t.at_bound(theta[9 + j]))
-            });
+            // there: such a candidate is not selected (`passes`), and a parameter out
+            // there has no gradient to come back with (e^-15 of its slope).
             let fit_from = |start: &[f64], iters: u64| {
                 let start_base: Params = start[..9].try_into().expect("nine");
                 refine::fit_output_error(
@@ -390,18 +404,19 @@ fn round(
                 }
             }
             let extra = e.params().len() as f64 - e.replaces().len() as f64;
-            // The candidate's BIC less the base's: its criterion less the base's.
-            let criterion = bic(c.ssr) + extra * n_train.ln();
-            let bounded = e.transforms(dt).iter().enumerate().any(|(j, t)| t.at_bound(c.theta[9 + j]));
-            let passes = |b: &OeFit, held_b: f64| {
-                !bounded && criterion - bic(b.ssr) < -BIC_MARGIN && (held_b - held_c) / held_b > margin
+            let sc = Scored {
+                criterion: bic(c.ssr) + extra * n_train.ln(),
+                held: held_c,
+                bounded: dead(&c.theta),
+                theta: c.theta.clone(),
             };
             // A candidate that passes is checked against the base it may have found: its
             // base parameters without the effect. A joint fit can leave the base's valley
             // for a better one that the base alone reaches too (a tiny pivot friction
             // riding on a T- moved elsewhere); then the base is refitted from there, and
-            // every candidate is scored against the better base.
-            if passes(&b, held_b) {
+            // every candidate is scored against the better base (against the lower of
+            // the two bases' held-out costs, both fits of the same model).
+            if passes(&sc, bic(b.ssr), held_b, margin) {
                 let null: Params = c.theta[..9].try_into().expect("nine");
                 let ssr_null =
                     2.0 * c.samples as f64 * refine::segments_cost(&build0(&null), &train, settings);
@@ -416,14 +431,10 @@ fn round(
                     )?;
                     if b2.ssr < b.ssr {
                         b = b2;
-                        held_b = refine::segments_cost(&build0(&b.theta), &test, settings);
-                        best = best.filter(|l| {
-                            l.criterion - bic(b.ssr) < -BIC_MARGIN && (held_b - l.held) / held_b > margin
-                        });
+                        held_b = held_b.min(refine::segments_cost(&build0(&b.theta), &test, settings));
                     }
                 }
             }
-            scored[k] = Some((criterion, held_c));
             let cand = &mut candidates[k];
             cand.fitted = true;
             cand.values = e
@@ -433,35 +444,38 @@ fn round(
                 .map(|(j, p)| (p.name.to_string(), c.theta[9 + j], c.stderr[9 + j]))
                 .collect();
             cand.heldout_margin = Some(margin);
-            // (An effect whose fit ended at the end of a parameter's range, a time
-            // constant at the sampling interval, was stopped by the range, not by the
-            // data: it stands in for something else and is not selected.)
-            if passes(&b, held_b) && best.as_ref().is_none_or(|l| criterion < l.criterion) {
-                best = Some(Leader { k, criterion, held: held_c, theta: c.theta.clone() });
-                // An effect that explains the recording, or predicts its held-out part,
-                // down to the noise leaves no other one anything to explain: the rest
-                // are not fitted.
-                if at_noise_floor(c.cost_per_sample, c.samples) || at_noise_floor(held_c, test_samples) {
-                    break;
-                }
+            // An effect that explains the recording, or predicts its held-out part, down
+            // to the noise leaves no other one anything to explain: the rest are not
+            // fitted.
+            let ends = passes(&sc, bic(b.ssr), held_b, margin)
+                && (at_noise_floor(c.cost_per_sample, c.samples) || at_noise_floor(held_c, test_samples));
+            scored[k] = Some(sc);
+            if ends {
+                break;
             }
         }
-        base_scores = Some((bic(b.ssr), held_b));
+        base_scores = Some((bic(b.ssr), held_b, margin));
     }
-    if let Some((b_bic, held_b)) = base_scores {
-        for (cand, (criterion, held)) in
-            candidates.iter_mut().zip(&scored).filter_map(|(c, s)| s.map(|s| (c, s)))
-        {
-            cand.delta_bic = Some(criterion - b_bic);
-            cand.heldout_gain = Some((held_b - held) / held_b);
-            cand.score = b_bic - criterion;
+    // Every fitted candidate scored against the final base; the lowest BIC of those
+    // that pass is selected.
+    let mut best: Option<usize> = None;
+    if let Some((b_bic, held_b, margin)) = base_scores {
+        for (k, (cand, sc)) in candidates.iter_mut().zip(&scored).enumerate() {
+            let Some(sc) = sc else { continue };
+            cand.delta_bic = Some(sc.criterion - b_bic);
+            cand.heldout_gain = Some((held_b - sc.held) / held_b.max(f64::MIN_POSITIVE));
+            cand.score = b_bic - sc.criterion;
+            let lower = |l: usize| scored[l].as_ref().is_some_and(|l| sc.criterion < l.criterion);
+            if passes(sc, b_bic, held_b, margin) && best.is_none_or(lower) {
+                best = Some(k);
+            }
         }
     }
-    let selected = best.as_ref().map(|l| candidates[l.k].name.clone());
-    if let Some(l) = &best {
-        candidates[l.k].selected = true;
+    let selected = best.map(|k| candidates[k].name.clone());
+    if let Some(k) = best {
+        candidates[k].selected = true;
     }
-    let chosen = best.map(|l| (sigs[l.k].0, l.theta));
+    let chosen = best.and_then(|k| scored[k].take().map(|sc| (sigs[k].0, sc.theta)));
     Ok((
         Round { candidates, selected, friction_rmse: res.friction_rmse, breakaway_rmse: res.breakaway_rmse },
         chosen,

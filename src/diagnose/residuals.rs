@@ -108,13 +108,14 @@ fn compute(model: &BeltModel, signals: &[Signals], motion: bool) -> Residuals {
                 stick_start[i] = s;
             }
         }
-        // Walk the recording once: sliding distance, lagged friction, and the law.
-        let mut s_dist = 0.0;
+        // Walk the recording once: lagged friction and the law, at the distance slid
+        // that the reconstruction measured (the one the fits' segments start from).
         let mut memory = 0.0;
         let mut last_stick: Option<(usize, usize)> = None;
         let mut law = vec![f64::NAN; n];
         let mut sdist = vec![0.0; n];
         for i in 0..n {
+            let s_dist = sig.s_dist[i];
             let vb = belt(sig.t[i]);
             let v_rel = sig.v[i] - vb;
             let sign = v_rel.signum();
@@ -123,7 +124,6 @@ fn compute(model: &BeltModel, signals: &[Signals], motion: bool) -> Residuals {
             if stuck[i] {
                 last_stick = Some((stick_start[i], i + 1));
             } else {
-                s_dist += u * dt;
                 if i > 0 && stuck[i - 1] {
                     // Breaking away: the lagged friction starts at the static value.
                     let ts = last_stick.map_or(0.0, |(a, b)| (b - a) as f64 * dt);

@@ -329,6 +329,12 @@ pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identi
             &settings,
         )?;
         if let Some(a) = &d.augmented {
+            if a.fit.capped {
+                warnings.push(format!(
+                    "the refit of the model with {} stopped at its cap of {} iterations before its convergence tests held: its parameters may still be off their optimum",
+                    a.effect, a.fit.iterations
+                ));
+            }
             for s in &signals {
                 augmented_validations.push(validate::validate(&a.model, s, &settings));
             }

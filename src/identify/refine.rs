@@ -526,6 +526,9 @@ pub struct OeFit {
 /// A test of the full parameter vector after each accepted step of a fit: true ends it.
 pub(crate) type ThetaStop = std::sync::Arc<dyn Fn(&[f64]) -> bool + Send + Sync>;
 
+/// Iterations the refinement may take (a recording of 10^6 samples has needed more).
+const REFINE_ITERS: u64 = 60;
+
 /// The relative cost decrease that ends a fit whose result is the model itself (with
 /// [`OUTER_ATOL`]): far below what the noise resolves.
 pub(crate) const FTOL: f64 = 1e-8;
@@ -655,7 +658,7 @@ pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settin
         build: &build,
     };
     let cost_before = segments_cost(&build(&start.params), &segs, settings);
-    let oe = fit_output_error(&segs, space, settings, 60, FTOL, None).map_err(|e| match e {
+    let oe = fit_output_error(&segs, space, settings, REFINE_ITERS, FTOL, None).map_err(|e| match e {
         crate::Error::Usage(m) => data_error(m),
         e => e,
     })?;
