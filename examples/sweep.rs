@@ -76,7 +76,8 @@ fn scaled(root: &Path, effect: &str, k: f64) -> BeltModel {
 /// The control of realisation `seed`: the SI rig without any effect, `si_pos` and
 /// `si_neg` in turn.
 fn control(root: &Path, seed: u64) -> (BeltModel, f64) {
-    let file = if seed.is_multiple_of(2) { "fixtures/models/si_pos.toml" } else { "fixtures/models/si_neg.toml" };
+    let file =
+        if seed.is_multiple_of(2) { "fixtures/models/si_pos.toml" } else { "fixtures/models/si_neg.toml" };
     let Model::Belt(m) = read_model(&root.join(file)).expect("control model").model else { panic!("belt") };
     (m, v_b_of(root, file))
 }
