@@ -286,14 +286,19 @@ fn round(
         let score_ftol = 0.01 * BIC_MARGIN / n_train;
         let none = Family { rig, effect: None };
         let build0 = |t: &[f64]| none.build(t);
-        let mut b = refine::fit_output_error(
-            &train,
-            space(None, dt, floor, base, free, &[], &build0),
-            settings,
-            10,
-            score_ftol,
-            None,
-        )?;
+        // The base alone fitted on the training part from `p`, and a model's held-out cost.
+        let fit_base = |p: &Params| {
+            refine::fit_output_error(
+                &train,
+                space(None, dt, floor, p, free, &[], &build0),
+                settings,
+                10,
+                score_ftol,
+                None,
+            )
+        };
+        let held_out = |theta: &[f64]| refine::segments_cost(&build0(theta), &test, settings);
+        let mut b = fit_base(base)?;
         // BIC of a Gaussian likelihood with the variance fitted too, N ln(ssr / N), less
         // a constant: to first order, at a cost of 1 per sample, the chi-square
         // difference; independent of the noise scale the recording's estimate gives; and
@@ -301,7 +306,7 @@ fn round(
         // far from its data would make with any extra freedom is not taken for an effect.
         let bic = |ssr: f64| n_train * ssr.max(f64::MIN_POSITIVE).ln();
         let test_samples: usize = test.iter().map(|s| s.x.len()).sum();
-        let mut held_b = refine::segments_cost(&build0(&b.theta), &test, settings);
+        let mut held_b = held_out(&b.theta);
         let margin = 3.0 * (2.0f64 / (2.0 * test_samples as f64)).sqrt();
         for (rank, &k) in order.iter().enumerate() {
             // A leader that passed with a signature at least twice the next one's
@@ -421,17 +426,10 @@ fn round(
                 let ssr_null =
                     2.0 * c.samples as f64 * refine::segments_cost(&build0(&null), &train, settings);
                 if ssr_null < b.ssr {
-                    let b2 = refine::fit_output_error(
-                        &train,
-                        space(None, dt, floor, &null, free, &[], &build0),
-                        settings,
-                        10,
-                        score_ftol,
-                        None,
-                    )?;
+                    let b2 = fit_base(&null)?;
                     if b2.ssr < b.ssr {
                         b = b2;
-                        held_b = held_b.min(refine::segments_cost(&build0(&b.theta), &test, settings));
+                        held_b = held_b.min(held_out(&b.theta));
                     }
                 }
             }
