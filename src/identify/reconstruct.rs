@@ -326,7 +326,9 @@ impl Signals {
 /// the other way), the distance is exact from the positions instead: the displacement
 /// against the belt, `x - v_b t`, is constant in stick, and the phase slid the change
 /// of its stick means (taken over the middle halves, away from the detected ends). The
-/// phase's increments are scaled to that total.
+/// phase's increments are scaled to that total. (Under belt_speed_ripple the stuck
+/// block's `x - v_b t` oscillates, and a mean over part of a period is off by up to
+/// `v_b eps / w`: then these distances are only as good as that.)
 fn sliding_distance(
     x: &[f64],
     t: &[f64],
@@ -352,7 +354,12 @@ fn sliding_distance(
         let m = (hi - lo).max(1);
         (lo..hi.max(lo + 1)).map(|i| x[i] - v_b * t[i]).sum::<f64>() / m as f64
     };
-    for w in sticks.windows(2) {
+    // The slip the recording may open with counts from its first sample, as from a
+    // stick phase of one sample (where the filtered velocity is least sure: at the
+    // zero-phase filter's edge).
+    let opening = sticks.first().filter(|s| s.0 > 1).map(|_| (0, 1));
+    let phases: Vec<(usize, usize)> = opening.into_iter().chain(sticks.iter().copied()).collect();
+    for w in phases.windows(2) {
         let (end, next) = (w[0].1, w[1].0);
         if next <= end {
             continue;
