@@ -100,14 +100,7 @@ fn compute(model: &BeltModel, signals: &[Signals], motion: bool) -> Residuals {
         out.sigma_x = sig.info.sigma_x;
         let t_off = out.duration;
         out.duration += sig.t[n - 1] - sig.t[0];
-        let mut stuck = vec![false; n];
-        let mut stick_start = vec![usize::MAX; n];
-        for &(s, e2) in &sig.sticks {
-            for i in s..e2 {
-                stuck[i] = true;
-                stick_start[i] = s;
-            }
-        }
+        let stuck = |i: usize| sig.stuck_from[i].is_some();
         // Walk the recording once: lagged friction and the law, at the distance slid
         // that the reconstruction measured (the one the fits' segments start from).
         let mut memory = 0.0;
@@ -121,10 +114,10 @@ fn compute(model: &BeltModel, signals: &[Signals], motion: bool) -> Residuals {
             let sign = v_rel.signum();
             let u = v_rel.abs();
             let dn = rig.k3 * sig.y[i] + rig.c2 * sig.w[i];
-            if stuck[i] {
-                last_stick = Some((stick_start[i], i + 1));
+            if let Some(from) = sig.stuck_from[i] {
+                last_stick = Some((from, i + 1));
             } else {
-                if i > 0 && stuck[i - 1] {
+                if i > 0 && stuck(i - 1) {
                     // Breaking away: the lagged friction starts at the static value.
                     let ts = last_stick.map_or(0.0, |(a, b)| (b - a) as f64 * dt);
                     memory = model.branch(sign, 0.0) * fade(s_dist) * dwell(ts);
@@ -216,7 +209,7 @@ fn compute(model: &BeltModel, signals: &[Signals], motion: bool) -> Residuals {
         if let Ok(ydd) = savgol::savgol_filter(&sig.y, sig.info.window, 4.min(sig.info.window - 2), 2, dt) {
             let big_m = rig.big_m();
             for i in (sig.info.window..n.saturating_sub(sig.info.window)).step_by(stride) {
-                let v = if stuck[i] { belt(sig.t[i]) } else { sig.v[i] };
+                let v = if stuck(i) { belt(sig.t[i]) } else { sig.v[i] };
                 let pivot = e.pivot_friction.as_ref().map_or(0.0, |p| -p.fp * (sig.w[i] / 1e-3).tanh());
                 let rhs = rig.k2 * (sig.x[i] - sig.y[i]) + rig.c1 * (v - sig.w[i])
                     - rig.k3 * sig.y[i]

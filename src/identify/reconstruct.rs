@@ -168,7 +168,9 @@ pub fn reconstruct(rec: &Recording, rig: &RigFile) -> Result<Signals> {
             *slot = Some(a);
         }
     }
-    let s_dist = sliding_distance(&rec.x, &t, &v_rel, &sticks, stick_threshold, rec.v_b, rec.dt);
+    // The displacement against the belt, constant in stick.
+    let q: Vec<f64> = rec.x.iter().zip(&t).map(|(x, t)| x - rec.v_b * t).collect();
+    let s_dist = sliding_distance(&q, &v_rel, &sticks, &stuck_from, stick_threshold, rec.dt);
     // The low-pass spreads a transition over about a quarter period of its cutoff.
     let guard = half + (fs / (4.0 * cutoff)).ceil() as usize;
     let mut sig = Signals {
@@ -324,35 +326,30 @@ impl Signals {
 /// falls short (by 1 % on the fixtures, enough for `fade`'s s0 to come out 1 % low).
 /// Between two stick phases that slip one way (no sample beyond the stick threshold
 /// the other way), the distance is exact from the positions instead: the displacement
-/// against the belt, `x - v_b t`, is constant in stick, and the phase slid the change
+/// against the belt, `q = x - v_b t`, is constant in stick, and the phase slid the change
 /// of its stick means (taken over the middle halves, away from the detected ends). The
 /// phase's increments are scaled to that total. (Under belt_speed_ripple the stuck
 /// block's `x - v_b t` oscillates, and a mean over part of a period is off by up to
 /// `v_b eps / w`: then these distances are only as good as that.)
 fn sliding_distance(
-    x: &[f64],
-    t: &[f64],
+    q: &[f64],
     v_rel: &[f64],
     sticks: &[(usize, usize)],
+    stuck_from: &[Option<usize>],
     threshold: f64,
-    v_b: f64,
     dt: f64,
 ) -> Vec<f64> {
-    let n = x.len();
+    let n = q.len();
     let mut inc = vec![0.0; n];
-    let mut stuck = vec![false; n];
-    for &(a, b) in sticks {
-        stuck[a..b].iter_mut().for_each(|s| *s = true);
-    }
     for i in 1..n {
-        if !stuck[i] {
+        if stuck_from[i].is_none() {
             inc[i] = 0.5 * (v_rel[i].abs() + v_rel[i - 1].abs()) * dt;
         }
     }
     let mean_q = |(a, b): (usize, usize)| {
         let (lo, hi) = (a + (b - a) / 4, b - (b - a) / 4);
         let m = (hi - lo).max(1);
-        (lo..hi.max(lo + 1)).map(|i| x[i] - v_b * t[i]).sum::<f64>() / m as f64
+        q[lo..hi.max(lo + 1)].iter().sum::<f64>() / m as f64
     };
     // The slip the recording may open with counts from its first sample, as from a
     // stick phase of one sample (where the filtered velocity is least sure: at the
