@@ -286,19 +286,25 @@ fn round(
         let score_ftol = 0.01 * BIC_MARGIN / n_train;
         let none = Family { rig, effect: None };
         let build0 = |t: &[f64]| none.build(t);
-        // The base alone fitted on the training part from `p`, and a model's held-out cost.
-        let fit_base = |p: &Params| {
+        let scoring = |iters: u64, stop: Option<refine::ThetaStop>| refine::Until {
+            iters,
+            ftol: score_ftol,
+            stop,
+            stderr: false,
+        };
+        // The base alone fitted on the training part from `p` (evaluated there already,
+        // `seed`), and a model's held-out cost.
+        let fit_base = |p: &Params, seed: Option<refine::Evaluation>| {
             refine::fit_output_error(
                 &train,
                 space(None, dt, floor, p, free, &[], &build0),
                 settings,
-                10,
-                score_ftol,
-                None,
+                &scoring(10, None),
+                seed,
             )
         };
         let held_out = |theta: &[f64]| refine::segments_cost(&build0(theta), &test, settings);
-        let mut b = fit_base(base)?;
+        let mut b = fit_base(base, None)?;
         // BIC of a Gaussian likelihood with the variance fitted too, N ln(ssr / N), less
         // a constant: to first order, at a cost of 1 per sample, the chi-square
         // difference; independent of the noise scale the recording's estimate gives; and
@@ -333,9 +339,9 @@ fn round(
             } else {
                 ((&b.theta[..9], sig), (&unrefined[..], &sigs_u[k].1))
             };
-            // The effect's starts on a base, each with its cost on the training part.
-            let score = |theta: Vec<f64>| (refine::segments_cost(&build(&theta), &train, settings), theta);
-            let on_base = |p: &[f64], sig: &effects::Signature| -> Vec<(f64, Vec<f64>)> {
+            // The effect's starts on a base, each evaluated on the training part.
+            let score = |theta: Vec<f64>| refine::evaluate(&build, theta, &train, settings);
+            let on_base = |p: &[f64], sig: &effects::Signature| -> Vec<refine::Evaluation> {
                 e.starts(sig).into_iter().map(|st| score(p.iter().cloned().chain(st).collect())).collect()
             };
             let mut law_base: Params = b.theta[..9].try_into().expect("nine");
@@ -356,11 +362,11 @@ fn round(
                 // (The velocity constants are lifted off zero by `space`.)
                 (0..9).all(|i| !free[i] || [2, 6, 7].contains(&i) || theta[i] > 1e-30) && !dead(theta)
             };
-            let best_live = |mut starts: Vec<(f64, Vec<f64>)>| {
-                if starts.iter().any(|s| live(&s.1)) {
-                    starts.retain(|s| live(&s.1));
+            let best_live = |mut starts: Vec<refine::Evaluation>| {
+                if starts.iter().any(|s| live(&s.theta)) {
+                    starts.retain(|s| live(&s.theta));
                 }
-                starts.into_iter().min_by(|a, b| a.0.total_cmp(&b.0)).map(|s| s.1)
+                starts.into_iter().min_by(|a, b| a.cost_per_sample().total_cmp(&b.cost_per_sample()))
             };
             let mut starts = on_base(on, sig);
             starts.push(score(law_start));
@@ -368,25 +374,24 @@ fn round(
             // A fit that drives an effect parameter to the end of its range is ended
             // there: such a candidate is not selected (`passes`), and a parameter out
             // there has no gradient to come back with (e^-15 of its slope).
-            let fit_from = |start: &[f64], iters: u64| {
-                let start_base: Params = start[..9].try_into().expect("nine");
+            let fit_from = |start: refine::Evaluation, iters: u64| {
+                let start_base: Params = start.theta[..9].try_into().expect("nine");
                 refine::fit_output_error(
                     &train,
-                    space(Some(e), dt, floor, &start_base, free, &start[9..], &build),
+                    space(Some(e), dt, floor, &start_base, free, &start.theta[9..], &build),
                     settings,
-                    iters,
-                    score_ftol,
-                    Some(dead.clone()),
+                    &scoring(iters, Some(dead.clone())),
+                    Some(start),
                 )
             };
-            let mut c = fit_from(&first, 15)?;
+            let mut c = fit_from(first, 15)?;
             let mut held_c = refine::segments_cost(&build(&c.theta), &test, settings);
             // A fit that ends above the base's own cost on training has stalled in a
             // valley of the base it started on: it is tried again from the other base
             // (with the starts read from that base's residuals), and the better stands.
             if c.cost_per_sample > b.cost_per_sample {
-                if let Some(theta) = best_live(on_base(other, sig_other)) {
-                    let again = fit_from(&theta, 15)?;
+                if let Some(start) = best_live(on_base(other, sig_other)) {
+                    let again = fit_from(start, 15)?;
                     if again.ssr < c.ssr {
                         c = again;
                         held_c = refine::segments_cost(&build(&c.theta), &test, settings);
@@ -402,7 +407,7 @@ fn round(
                 && !at_noise_floor(held_c, test_samples)
                 && c.cost_per_sample - 1.0 < 0.5 * (b.cost_per_sample - 1.0)
             {
-                let more = fit_from(&c.theta, 40)?;
+                let more = fit_from(c.end.clone(), 40)?;
                 if more.ssr < c.ssr {
                     c = more;
                     held_c = refine::segments_cost(&build(&c.theta), &test, settings);
@@ -423,10 +428,9 @@ fn round(
             // the two bases' held-out costs, both fits of the same model).
             if passes(&sc, bic(b.ssr), held_b, margin) {
                 let null: Params = c.theta[..9].try_into().expect("nine");
-                let ssr_null =
-                    2.0 * c.samples as f64 * refine::segments_cost(&build0(&null), &train, settings);
-                if ssr_null < b.ssr {
-                    let b2 = fit_base(&null)?;
+                let at_null = refine::evaluate(&build0, null.to_vec(), &train, settings);
+                if 2.0 * c.samples as f64 * at_null.cost_per_sample() < b.ssr {
+                    let b2 = fit_base(&null, Some(at_null))?;
                     if b2.ssr < b.ssr {
                         b = b2;
                         held_b = held_b.min(held_out(&b.theta));
@@ -520,8 +524,7 @@ pub fn diagnose(
         &segs,
         space(Some(e), signals[0].dt, threshold, &start_base, free, &theta_train[9..], &build),
         settings,
-        8,
-        refine::FTOL,
+        &refine::Until::converged(8),
         None,
     )?;
     let model = build(&aug.theta);
@@ -610,8 +613,7 @@ mod tests {
             &segs,
             space(Some(e), signals[0].dt, 0.0, &base, &free, &[0.15, 0.05], &build),
             &settings,
-            60,
-            refine::FTOL,
+            &refine::Until::converged(60),
             None,
         )
         .unwrap();
@@ -622,8 +624,7 @@ mod tests {
             &segs,
             space(Some(e), signals[0].dt, 0.0, &base, &free, &[0.15, 0.05], &build),
             &settings,
-            1,
-            refine::FTOL,
+            &refine::Until::converged(1),
             None,
         )
         .unwrap();

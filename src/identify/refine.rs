@@ -408,6 +408,9 @@ struct Outer<'a> {
     /// at the point it last accepted, which is the last it evaluated (no second solve,
     /// and residuals and Jacobian agree), and the fit's final evaluation is often there.
     last: Mutex<Option<Evaluated>>,
+    /// The last Jacobian and its point: a fit that ends on a step too small to take
+    /// ends where it last asked for one, and the uncertainty needs it there again.
+    last_jacobian: Mutex<Option<(DVector<f64>, DMatrix<f64>)>>,
 }
 
 /// Each segment's initial (x, y, w).
@@ -421,6 +424,53 @@ struct Evaluated {
     residuals: Vec<Vec<f64>>,
 }
 
+/// A model on segments at parameters `theta`: each segment's nuisance optimum and
+/// residuals there. A fit started from it does not solve it again.
+#[derive(Clone, Debug)]
+pub(crate) struct Evaluation {
+    pub theta: Vec<f64>,
+    nuis: Nuisances,
+    residuals: Vec<Vec<f64>>,
+    samples: usize,
+}
+
+impl Evaluation {
+    /// Cost per scored sample.
+    pub(crate) fn cost_per_sample(&self) -> f64 {
+        let ssr: f64 = self.residuals.iter().flatten().map(|r| r * r).sum();
+        ssr / (2.0 * self.samples.max(1) as f64)
+    }
+}
+
+/// Every segment's nuisance solved for `model` from `starts`, and its residuals there.
+fn solve_all(
+    model: &BeltModel,
+    segs: &[Segment],
+    starts: &[[f64; 3]],
+    settings: &Settings,
+) -> (Nuisances, Vec<Vec<f64>>) {
+    segs.par_iter()
+        .zip(starts.par_iter())
+        .map(|(s, n)| {
+            // The residuals at the optimum: the solve's own when it ended there.
+            let (opt, _, r) = nuisance_from(model, s, *n, settings);
+            (opt, r.unwrap_or_else(|| residuals(model, s, &opt, settings)))
+        })
+        .unzip()
+}
+
+/// The model `build(theta)` on the segments, each segment's state solved from its own start.
+pub(crate) fn evaluate(
+    build: &(dyn Fn(&[f64]) -> BeltModel + Sync),
+    theta: Vec<f64>,
+    segs: &[Segment],
+    settings: &Settings,
+) -> Evaluation {
+    let starts: Nuisances = segs.iter().map(|s| s.start).collect();
+    let (nuis, residuals) = solve_all(&build(&theta), segs, &starts, settings);
+    Evaluation { theta, nuis, residuals, samples: segs.iter().map(|s| s.x.len()).sum() }
+}
+
 impl Outer<'_> {
     fn model(&self, z: &DVector<f64>) -> BeltModel {
         (self.space.build)(&self.space.params(z))
@@ -432,18 +482,8 @@ impl Outer<'_> {
         if let Some(e) = self.last.lock().ok().and_then(|l| l.as_ref().filter(|e| &e.z == z).cloned()) {
             return e;
         }
-        let model = self.model(z);
         let starts = self.nuis.lock().map(|v| v.clone()).unwrap_or_default();
-        let (nuis, residuals): (Nuisances, Vec<Vec<f64>>) = self
-            .segs
-            .par_iter()
-            .zip(starts.par_iter())
-            .map(|(s, n)| {
-                // The residuals at the optimum: the solve's own when it ended there.
-                let (opt, _, r) = nuisance_from(&model, s, *n, &self.settings);
-                (opt, r.unwrap_or_else(|| residuals(&model, s, &opt, &self.settings)))
-            })
-            .unzip();
+        let (nuis, residuals) = solve_all(&self.model(z), self.segs, &starts, &self.settings);
         let e = Evaluated { z: z.clone(), nuis, residuals };
         if let Ok(mut last) = self.last.lock() {
             *last = Some(e.clone());
@@ -464,6 +504,11 @@ impl Jacobian for Outer<'_> {
     type Param = DVector<f64>;
     type Jacobian = DMatrix<f64>;
     fn jacobian(&self, z: &DVector<f64>) -> std::result::Result<DMatrix<f64>, ArgminError> {
+        if let Some((_, j)) =
+            self.last_jacobian.lock().ok().and_then(|l| l.as_ref().filter(|(at, _)| at == z).cloned())
+        {
+            return Ok(j);
+        }
         let Evaluated { nuis: opt, residuals: at, .. } = self.evaluate(z);
         let model = self.model(z);
         if let Ok(mut c) = self.nuis.lock() {
@@ -501,6 +546,9 @@ impl Jacobian for Outer<'_> {
             j.view_mut((r0, 0), (b.nrows(), k)).copy_from(&b);
             r0 += b.nrows();
         }
+        if let Ok(mut last) = self.last_jacobian.lock() {
+            *last = Some((z.clone(), j.clone()));
+        }
         Ok(j)
     }
 }
@@ -519,8 +567,11 @@ pub struct OeFit {
     pub iterations: u64,
     /// Whether the fit stopped at its iteration cap, before its convergence tests held.
     pub capped: bool,
-    /// The Jacobian in the transformed free parameters, for the uncertainty.
-    pub jacobian: DMatrix<f64>,
+    /// The Jacobian in the transformed free parameters, for the uncertainty (when asked
+    /// for, or at hand).
+    pub jacobian: Option<DMatrix<f64>>,
+    /// The fit's end evaluated, to go on from.
+    pub(crate) end: Evaluation,
 }
 
 /// A test of the full parameter vector after each accepted step of a fit: true ends it.
@@ -533,29 +584,60 @@ const REFINE_ITERS: u64 = 60;
 /// [`OUTER_ATOL`]): far below what the noise resolves.
 pub(crate) const FTOL: f64 = 1e-8;
 
-/// Fit the free parameters of `space` to the segments by output error, until a step
-/// gains less than `ftol` of the cost or [`OUTER_ATOL`], ending early at a point where
-/// `stop` holds.
+/// When an output-error fit ends, and what it returns.
+#[derive(Clone)]
+pub(crate) struct Until {
+    pub iters: u64,
+    /// The relative cost decrease of a step that ends the fit (as does [`OUTER_ATOL`]).
+    pub ftol: f64,
+    /// A test of the parameters after each accepted step: true ends the fit there.
+    pub stop: Option<ThetaStop>,
+    /// Whether the standard errors are wanted: they take a Jacobian at the end, unless
+    /// the fit ended where it had one.
+    pub stderr: bool,
+}
+
+impl Until {
+    /// Converged to the model's resolution ([`FTOL`]), with standard errors.
+    pub(crate) fn converged(iters: u64) -> Until {
+        Until { iters, ftol: FTOL, stop: None, stderr: true }
+    }
+}
+
+/// Fit the free parameters of `space` to the segments by output error, from `seed` (the
+/// start, evaluated already) when given, until `until` ends it.
 pub(crate) fn fit_output_error(
     segs: &[Segment],
     space: Space,
     settings: &Settings,
-    max_iters: u64,
-    ftol: f64,
-    stop: Option<ThetaStop>,
+    until: &Until,
+    seed: Option<Evaluation>,
 ) -> Result<OeFit> {
     let samples: usize = segs.iter().map(|s| s.x.len()).sum();
     let z0 = space.z0();
+    let (nuis, last) = match seed {
+        Some(e) => {
+            // Its states start the solves even where `space` moved the start.
+            let at = (e.theta == space.theta).then(|| Evaluated {
+                z: z0.clone(),
+                nuis: e.nuis.clone(),
+                residuals: e.residuals,
+            });
+            (e.nuis, at)
+        }
+        None => (segs.iter().map(|s| s.start).collect(), None),
+    };
     let outer = Outer {
         space,
         segs,
         settings: settings.clone(),
-        nuis: Mutex::new(segs.iter().map(|s| s.start).collect()),
-        last: Mutex::new(None),
+        nuis: Mutex::new(nuis),
+        last: Mutex::new(last),
+        last_jacobian: Mutex::new(None),
     };
     let mut solver =
-        LevenbergMarquardt::new().with_ftol(ftol).and_then(|s| s.with_atol(OUTER_ATOL)).expect("valid");
-    if let Some(stop) = stop {
+        LevenbergMarquardt::new().with_ftol(until.ftol).and_then(|s| s.with_atol(OUTER_ATOL)).expect("valid");
+    if let Some(stop) = until.stop.clone() {
         let (theta, free, transform) =
             (outer.space.theta.clone(), outer.space.free.clone(), outer.space.transform.clone());
         solver = solver.with_stop(Stop(std::sync::Arc::new(move |z: &DVector<f64>| {
@@ -563,7 +645,7 @@ pub(crate) fn fit_output_error(
         })));
     }
     let res = Executor::new(outer, solver)
-        .configure(|s| s.param(z0.clone()).max_iters(max_iters))
+        .configure(|s| s.param(z0.clone()).max_iters(until.iters))
         .run()
         .map_err(|e| crate::Error::Usage(format!("the output-error fit failed: {e}")))?;
     let iterations = res.state.get_iter();
@@ -571,21 +653,33 @@ pub(crate) fn fit_output_error(
         == argmin::core::TerminationStatus::Terminated(argmin::core::TerminationReason::MaxItersReached);
     let z = res.state.get_best_param().cloned().unwrap_or(z0);
     let outer = res.problem.problem.expect("the problem comes back");
-    let r = outer.apply(&z).map_err(|e| crate::Error::Usage(e.to_string()))?;
-    let jacobian = outer.jacobian(&z).map_err(|e| crate::Error::Usage(e.to_string()))?;
+    let at = outer.evaluate(&z);
+    let r = DVector::from_vec(at.residuals.concat());
+    let cached = outer
+        .last_jacobian
+        .lock()
+        .ok()
+        .and_then(|l| l.as_ref().filter(|(p, _)| p == &z).map(|(_, j)| j.clone()));
+    let jacobian = match cached {
+        Some(j) => Some(j),
+        None if until.stderr => Some(outer.jacobian(&z).map_err(|e| crate::Error::Usage(e.to_string()))?),
+        None => None,
+    };
     let theta = outer.space.params(&z);
     let n_par = outer.space.free.len() + 3 * segs.len();
     let ssr = r.norm_squared();
     let chi2 = ssr / (r.len() as f64 - n_par as f64).max(1.0);
     let mut stderr = vec![f64::NAN; theta.len()];
-    if let Some(cov) = jacobian.tr_mul(&jacobian).try_inverse() {
+    if let Some(cov) = jacobian.as_ref().and_then(|j| j.tr_mul(j).try_inverse()) {
         for (k, &i) in outer.space.free.iter().enumerate() {
             stderr[i] = outer.space.transform[i].slope(theta[i]) * (chi2 * cov[(k, k)]).sqrt();
         }
     }
+    let end = Evaluation { theta: theta.clone(), nuis: at.nuis, residuals: at.residuals, samples };
     Ok(OeFit {
         theta,
         stderr,
+        end,
         ssr,
         cost_per_sample: ssr / (2.0 * samples as f64),
         chi2,
@@ -657,13 +751,17 @@ pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settin
         transform: vec![Transform::Log; 9],
         build: &build,
     };
-    let cost_before = segments_cost(&build(&start.params), &segs, settings);
-    let oe = fit_output_error(&segs, space, settings, REFINE_ITERS, FTOL, None).map_err(|e| match e {
-        crate::Error::Usage(m) => data_error(m),
-        e => e,
-    })?;
+    let first = evaluate(&build, start.params.to_vec(), &segs, settings);
+    let cost_before = first.cost_per_sample();
+    let oe = fit_output_error(&segs, space, settings, &Until::converged(REFINE_ITERS), Some(first)).map_err(
+        |e| match e {
+            crate::Error::Usage(m) => data_error(m),
+            e => e,
+        },
+    )?;
     let params: Params = oe.theta.clone().try_into().expect("nine parameters");
-    let (j, chi2, iterations, samples) = (oe.jacobian.clone(), oe.chi2, oe.iterations, oe.samples);
+    let j = oe.jacobian.clone().expect("asked for");
+    let (chi2, iterations, samples) = (oe.chi2, oe.iterations, oe.samples);
     let mut warnings: Vec<String> = start
         .warnings
         .iter()
