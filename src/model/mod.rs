@@ -116,6 +116,16 @@ impl Stribeck {
     pub fn eval(&self, u: f64) -> f64 {
         self.tc + (self.ts - self.tc) * (-(u.abs() / self.vs).powf(self.delta)).exp()
     }
+    /// The value at `u >= 0` and the slope there, one power and one exponential for
+    /// both (the simulator asks for them at every stage of every step). The slope at
+    /// `u = 0`, infinite for `delta < 1`, is taken at `1e-9 vs`.
+    pub fn eval_slope(&self, u: f64) -> (f64, f64) {
+        let ue = u.max(1e-9 * self.vs);
+        let q = (ue / self.vs).powf(self.delta);
+        let e = (-q).exp();
+        let t = if u == ue { self.tc + (self.ts - self.tc) * e } else { self.eval(u) };
+        (t, -(self.ts - self.tc) * e * self.delta * q / ue)
+    }
 }
 
 /// `dwell_time`: static friction times `1 + g (1 - exp(-t_s / tau))`.

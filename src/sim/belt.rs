@@ -153,13 +153,19 @@ impl BeltSystem {
 
     /// The friction force F of the belt on the block in `mode`.
     pub fn friction(&self, mode: &Mode, x: &[f64; DIM]) -> f64 {
+        self.friction_on(mode, x, self.belt(x[T]))
+    }
+
+    /// [`Self::friction`] with the belt's speed and acceleration at hand (a rippling
+    /// belt's take a sine and a cosine).
+    fn friction_on(&self, mode: &Mode, x: &[f64; DIM], (vb, vbd, _): (f64, f64, f64)) -> f64 {
         match mode.phase {
-            Phase::Stick => self.stick_limits(mode, x).f_req,
+            Phase::Stick => self.f_req(x, vb, vbd),
             p if mode.lifted => {
                 let _ = p;
                 0.0
             }
-            p => -p.sign() * self.contact(mode, x),
+            p => -p.sign() * self.contact(mode, x, vb),
         }
     }
 
@@ -189,22 +195,18 @@ impl BeltSystem {
             }
         }
         let uc = u.max(0.0);
-        let t = self.model.branch(sign, uc);
-        let slope = if sign > 0.0 {
-            let s = self.model.effects.stribeck.as_ref().expect("T+ is linear or Stribeck");
-            let ue = uc.max(1e-9 * s.vs);
-            let q = (ue / s.vs).powf(s.delta);
-            -(s.ts - s.tc) * (-q).exp() * s.delta * q / ue
+        let (t, slope) = if sign > 0.0 {
+            self.model.effects.stribeck.as_ref().expect("T+ is linear or Stribeck").eval_slope(uc)
         } else {
             let tm = &self.model.friction.t_minus;
-            -tm.a1 / tm.t1 * (-uc / tm.t1).exp() - tm.a2 / tm.t2 * (-uc / tm.t2).exp()
+            (tm.eval(uc), -tm.a1 / tm.t1 * (-uc / tm.t1).exp() - tm.a2 / tm.t2 * (-uc / tm.t2).exp())
         };
         (if u < 0.0 { t + slope * u } else { t }, slope)
     }
 
-    /// `T + mu0 dN` in slip, unclamped: the friction magnitude while in contact.
-    fn contact(&self, mode: &Mode, x: &[f64; DIM]) -> f64 {
-        let (vb, _, _) = self.belt(x[T]);
+    /// `T + mu0 dN` in slip on a belt at speed `vb`, unclamped: the friction magnitude
+    /// while in contact.
+    fn contact(&self, mode: &Mode, x: &[f64; DIM], vb: f64) -> f64 {
         let r = &self.model.rig;
         let dn = r.k3 * x[Y] + r.c2 * x[W];
         let t = match &self.model.effects.frictional_memory {
@@ -235,6 +237,12 @@ impl BeltSystem {
         t_rate + self.model.friction.mu0 * dn_rate
     }
 
+    /// F_req, the friction force that holds the block on a belt at speed `vb` and
+    /// acceleration `vbd`.
+    fn f_req(&self, x: &[f64; DIM], vb: f64, vbd: f64) -> f64 {
+        self.model.rig.m * vbd + self.spring_force(x[X], vb, x[Y], x[W])
+    }
+
     /// F_req, the stick interval [lo, hi] (clamped at lift-off), and their rates.
     pub fn stick_limits(&self, mode: &Mode, x: &[f64; DIM]) -> StickLimits {
         let r = &self.model.rig;
@@ -243,7 +251,7 @@ impl BeltSystem {
         let w_rate = (r.k2 * (x[X] - x[Y]) + r.c1 * (vb - x[W]) - r.k3 * x[Y] - r.c2 * x[W]
             + self.pivot(x[W]))
             / big_m;
-        let f_req = r.m * vbd + self.spring_force(x[X], vb, x[Y], x[W]);
+        let f_req = self.f_req(x, vb, vbd);
         let f_req_rate = r.m * vbdd + r.k1 * vb + r.k2 * (vb - x[W]) + r.c1 * (vbd - w_rate);
         let mu0 = self.model.friction.mu0;
         let dn = r.k3 * x[Y] + r.c2 * x[W];
@@ -312,7 +320,7 @@ impl BeltSystem {
         let mut mode = Mode { phase, since, lifted: false, past_vmax: false, settled: false };
         let u = phase.sign() * (x[V] - self.belt(x[T]).0);
         mode.past_vmax = self.linear_branch(phase) && u > self.model.friction.t_plus.vmax_p;
-        mode.lifted = self.contact(&mode, x) <= 0.0;
+        mode.lifted = self.contact(&mode, x, self.belt(x[T]).0) <= 0.0;
         mode
     }
 }
@@ -322,9 +330,10 @@ impl HybridSystem<DIM> for BeltSystem {
 
     fn rhs(&self, mode: &Mode, x: &[f64; DIM], dx: &mut [f64; DIM]) {
         let r = &self.model.rig;
-        let (vb, vbd, _) = self.belt(x[T]);
+        let belt = self.belt(x[T]);
+        let (vb, vbd, _) = belt;
         let v = if mode.phase == Phase::Stick { vb } else { x[V] };
-        let f = self.friction(mode, x);
+        let f = self.friction_on(mode, x, belt);
         let pivot = self.pivot(x[W]);
         dx[T] = 1.0;
         dx[X] = v;
@@ -369,10 +378,11 @@ impl HybridSystem<DIM> for BeltSystem {
                 }
             }
             p => {
-                let u = p.sign() * (x[V] - self.belt(x[T]).0);
+                let vb = self.belt(x[T]).0;
+                let u = p.sign() * (x[V] - vb);
                 match k {
                     0 => u,
-                    1 => flip(mode.lifted, self.contact(mode, x)),
+                    1 => flip(mode.lifted, self.contact(mode, x, vb)),
                     _ => flip(mode.past_vmax, self.model.friction.t_plus.vmax_p - u),
                 }
             }
