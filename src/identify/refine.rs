@@ -147,12 +147,12 @@ fn residuals(model: &BeltModel, seg: &Segment, nuis: &[f64; 3], settings: &Setti
     let n = seg.x.len();
     // A trial model of the fit: refused at 30 times the usual work.
     let bounded = super::bounded(settings, &model.rig, run.duration, 3_000.0);
-    match sim::simulate_belt(model, &run, &bounded, |_| {}) {
-        Ok(tr) if tr.x.len() >= n => {
+    match sim::belt_positions(model, &run, &bounded) {
+        Ok((x, phi)) if x.len() >= n => {
             let mut out = Vec::with_capacity(2 * n);
             for i in 0..n {
-                out.push((seg.x[i] - tr.x[i]) / seg.sx);
-                out.push((seg.y[i] - r * tr.phi[i]) / seg.sy);
+                out.push((seg.x[i] - x[i]) / seg.sx);
+                out.push((seg.y[i] - r * phi[i]) / seg.sy);
             }
             out
         }

@@ -165,6 +165,13 @@ impl Stats {
 pub trait Observer<const N: usize, M> {
     /// The state at an output time.
     fn sample(&mut self, x: &[f64; N], mode: &M);
+    /// The output time `t` at `theta` of step `s`: the state there to [`Self::sample`]
+    /// (an observer of a few components can take only those).
+    fn sample_step(&mut self, s: &Step<N>, theta: f64, t: f64, mode: &M) {
+        let mut x = s.dense(theta);
+        x[0] = t;
+        self.sample(&x, mode);
+    }
     /// A switching at `x` (on the surface, before the new mode projects the state)
     /// from `from` to `to`.
     fn switched(&mut self, _x: &[f64; N], _from: &M, _to: &M) {}
@@ -211,9 +218,7 @@ impl Emitter {
                 break;
             }
             let theta = if s.h != 0.0 { ((t - t0) / s.h).clamp(0.0, 1.0) } else { 0.0 };
-            let mut x = s.dense(theta);
-            x[0] = t;
-            obs.sample(&x, mode);
+            obs.sample_step(s, theta, t, mode);
             self.next += 1;
         }
     }

@@ -97,13 +97,8 @@ impl<P: FnMut(f64)> Observer<{ belt::DIM }, belt::Mode> for BeltRecorder<'_, P> 
     }
 }
 
-/// Simulate the belt rig; `progress` is called now and then with the current time.
-pub fn simulate_belt(
-    model: &BeltModel,
-    run: &BeltRun,
-    settings: &Settings,
-    progress: impl FnMut(f64),
-) -> Result<BeltTrajectory, SimError> {
+/// The system, initial state and output grid of a belt-rig run.
+fn belt_start(model: &BeltModel, run: &BeltRun) -> (belt::BeltSystem, [f64; belt::DIM], Option<Grid>) {
     let i = &run.initial;
     let mut sys = belt::BeltSystem::new(model.clone(), run.v_b);
     sys.stuck_for = i.stuck_for.max(0.0);
@@ -114,11 +109,51 @@ pub fn simulate_belt(
     x0[belt::Y] = i.phi * model.rig.r;
     x0[belt::W] = i.w;
     x0[belt::S] = i.s;
-    let grid = run.rate.map(|r| Grid { t0: run.t0, dt: 1.0 / r });
+    (sys, x0, run.rate.map(|r| Grid { t0: run.t0, dt: 1.0 / r }))
+}
+
+/// Simulate the belt rig; `progress` is called now and then with the current time.
+pub fn simulate_belt(
+    model: &BeltModel,
+    run: &BeltRun,
+    settings: &Settings,
+    progress: impl FnMut(f64),
+) -> Result<BeltTrajectory, SimError> {
+    let (sys, x0, grid) = belt_start(model, run);
     let mut rec = BeltRecorder { sys: &sys, out: BeltTrajectory::default(), progress };
     let stats = hybrid::run(&sys, x0, run.t0 + run.duration, grid, settings, &mut rec)?;
     rec.out.stats = stats;
     Ok(rec.out)
+}
+
+/// The positions x and phi of a belt-rig run on its grid, and nothing else: what an
+/// output-error fit compares with a recording, without the forces and energies of a
+/// full [`BeltTrajectory`] at every sample (of which a fit's runs have some fifty a step).
+pub fn belt_positions(
+    model: &BeltModel,
+    run: &BeltRun,
+    settings: &Settings,
+) -> Result<(Vec<f64>, Vec<f64>), SimError> {
+    struct Positions {
+        r: f64,
+        x: Vec<f64>,
+        phi: Vec<f64>,
+    }
+    impl Observer<{ belt::DIM }, belt::Mode> for Positions {
+        fn sample(&mut self, x: &[f64; belt::DIM], _: &belt::Mode) {
+            self.x.push(x[belt::X]);
+            self.phi.push(x[belt::Y] / self.r);
+        }
+        fn sample_step(&mut self, s: &rk::Step<{ belt::DIM }>, theta: f64, _: f64, _: &belt::Mode) {
+            self.x.push(s.dense_component(theta, belt::X));
+            self.phi.push(s.dense_component(theta, belt::Y) / self.r);
+        }
+    }
+    let (sys, x0, grid) = belt_start(model, run);
+    let n = run.rate.map_or(0, |r| (run.duration * r) as usize + 2);
+    let mut rec = Positions { r: model.rig.r, x: Vec::with_capacity(n), phi: Vec::with_capacity(n) };
+    hybrid::run(&sys, x0, run.t0 + run.duration, grid, settings, &mut rec)?;
+    Ok((rec.x, rec.phi))
 }
 
 /// A driven-mass run: position, velocity, drive force, friction force, phase.

@@ -82,27 +82,26 @@ pub struct Step<const N: usize> {
 impl<const N: usize> Step<N> {
     /// State at `theta` in [0, 1] of the step.
     pub fn dense(&self, theta: f64) -> [f64; N] {
+        std::array::from_fn(|i| self.dense_component(theta, i))
+    }
+
+    /// Component `i` of the state at `theta` in [0, 1] of the step.
+    pub fn dense_component(&self, theta: f64, i: usize) -> f64 {
         let t1 = 1.0 - theta;
         let r = &self.dense;
-        let mut y = [0.0; N];
         match self.kind {
             Dense::Dopri5 => {
-                for i in 0..N {
-                    y[i] = self.y0[i] + theta * (r[0][i] + t1 * (r[1][i] + theta * (r[2][i] + t1 * r[3][i])));
-                }
+                self.y0[i] + theta * (r[0][i] + t1 * (r[1][i] + theta * (r[2][i] + t1 * r[3][i])))
             }
             Dense::Dop853 => {
-                for i in 0..N {
-                    let mut acc = 0.0;
-                    for (j, row) in r.iter().enumerate().rev() {
-                        acc += row[i];
-                        acc *= if j % 2 == 0 { theta } else { t1 };
-                    }
-                    y[i] = self.y0[i] + acc;
+                let mut acc = 0.0;
+                for (j, row) in r.iter().enumerate().rev() {
+                    acc += row[i];
+                    acc *= if j % 2 == 0 { theta } else { t1 };
                 }
+                self.y0[i] + acc
             }
         }
-        y
     }
 
     /// A zero-length "step" holding one state, for emitting a sample at a point.
