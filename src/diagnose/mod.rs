@@ -368,9 +368,15 @@ fn round(
                 }
                 starts.into_iter().min_by(|a, b| a.cost_per_sample().total_cmp(&b.cost_per_sample()))
             };
-            let mut starts = on_base(on, sig);
+            // The starts on both bases: where the signature is weaker the base may
+            // already sit next to the effect's optimum (or, for an effect the data do
+            // not hold, next to the base's own, which the fit then finds at once).
+            let starts_on = on_base(on, sig);
+            let starts_other = on_base(other, sig_other);
+            let mut starts: Vec<_> = starts_on.iter().chain(&starts_other).cloned().collect();
             starts.push(score(law_start));
             let first = best_live(starts).expect("the law start at least");
+            let first_on_other = first.theta[..9] == other[..9];
             // A fit that drives an effect parameter to the end of its range is ended
             // there: such a candidate is not selected (`passes`), and a parameter out
             // there has no gradient to come back with (e^-15 of its slope).
@@ -389,8 +395,11 @@ fn round(
             // A fit that ends above the base's own cost on training has stalled in a
             // valley of the base it started on: it is tried again from the other base
             // (with the starts read from that base's residuals), and the better stands.
-            if c.cost_per_sample > b.cost_per_sample {
-                if let Some(start) = best_live(on_base(other, sig_other)) {
+            // (Not one that ended at the end of a parameter's range: the data drove the
+            // effect out of the model.)
+            if c.cost_per_sample > b.cost_per_sample && !dead(&c.theta) {
+                let retry = if first_on_other { starts_on } else { starts_other };
+                if let Some(start) = best_live(retry) {
                     let again = fit_from(start, 15)?;
                     if again.ssr < c.ssr {
                         c = again;
