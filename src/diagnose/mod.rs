@@ -192,17 +192,26 @@ fn at_noise_floor(cost: f64, samples: usize) -> bool {
     cost <= 1.0 + 5.0 * (2.0 / samples as f64).sqrt()
 }
 
-/// The effect a round selects (its index in the library) and its fitted parameter vector.
-type Chosen = Option<(usize, Vec<f64>)>;
+/// The effect a round selects (its index in the library), its fit's end on the training
+/// part and that model on the held-out part.
+type Chosen = Option<(usize, refine::Evaluation, refine::Evaluation)>;
 
 /// A fitted candidate's scores: its BIC (up to a constant common to all fits, and
 /// independent of the base), its held-out cost, whether an effect parameter ended at the
-/// end of its range, and its fitted parameters.
+/// end of its range, and its fit's end on the training and held-out parts.
 struct Scored {
     criterion: f64,
     held: f64,
     bounded: bool,
-    theta: Vec<f64>,
+    train: refine::Evaluation,
+    test: refine::Evaluation,
+}
+
+/// The segments the candidates are fitted on (those starting in the first two thirds of
+/// each recording) and those they are scored on (the rest).
+fn split(signals: &[Signals], free: &[bool; 9]) -> (Vec<refine::Segment>, Vec<refine::Segment>) {
+    let (segs, _) = refine::fittable_segments(signals, free);
+    segs.into_iter().partition(|s| s.position < 2.0 / 3.0)
 }
 
 /// Whether a candidate beats a base of BIC `base_bic` and held-out cost `held_b` on both
@@ -264,8 +273,7 @@ fn round(
     let mut scored: Vec<Option<Scored>> = (0..sigs.len()).map(|_| None).collect();
     let mut base_scores = None;
     if !order.is_empty() && base_effect.is_none() {
-        let (segs, _) = refine::fittable_segments(signals, free);
-        let (train, test): (Vec<_>, Vec<_>) = segs.into_iter().partition(|s| s.position < 2.0 / 3.0);
+        let (train, test) = split(signals, free);
         if train.is_empty() || test.is_empty() {
             return Ok((
                 Round {
@@ -340,8 +348,11 @@ fn round(
                 ((&b.theta[..9], sig), (&unrefined[..], &sigs_u[k].1))
             };
             // The effect's starts on a base, each evaluated on the training part.
-            let score = |theta: Vec<f64>| refine::evaluate(&build, theta, &train, settings);
-            let on_base = |p: &[f64], sig: &effects::Signature| -> Vec<refine::Evaluation> {
+            // (Ranked by a rough cost, see `refine::rough_cost`; the start taken is then
+            // evaluated in full.)
+            let score = |theta: Vec<f64>| (refine::rough_cost(&build(&theta), &train, settings), theta);
+            let evaluated = |theta: Vec<f64>| refine::evaluate(&build, theta, &train, settings);
+            let on_base = |p: &[f64], sig: &effects::Signature| -> Vec<(f64, Vec<f64>)> {
                 e.starts(sig).into_iter().map(|st| score(p.iter().cloned().chain(st).collect())).collect()
             };
             let mut law_base: Params = b.theta[..9].try_into().expect("nine");
@@ -362,11 +373,11 @@ fn round(
                 // (The velocity constants are lifted off zero by `space`.)
                 (0..9).all(|i| !free[i] || [2, 6, 7].contains(&i) || theta[i] > 1e-30) && !dead(theta)
             };
-            let best_live = |mut starts: Vec<refine::Evaluation>| {
-                if starts.iter().any(|s| live(&s.theta)) {
-                    starts.retain(|s| live(&s.theta));
+            let best_live = |mut starts: Vec<(f64, Vec<f64>)>| {
+                if starts.iter().any(|s| live(&s.1)) {
+                    starts.retain(|s| live(&s.1));
                 }
-                starts.into_iter().min_by(|a, b| a.cost_per_sample().total_cmp(&b.cost_per_sample()))
+                starts.into_iter().min_by(|a, b| a.0.total_cmp(&b.0)).map(|s| evaluated(s.1))
             };
             // The starts on both bases: where the signature is weaker the base may
             // already sit next to the effect's optimum (or, for an effect the data do
@@ -391,7 +402,9 @@ fn round(
                 )
             };
             let mut c = fit_from(first, 15)?;
-            let mut held_c = refine::segments_cost(&build(&c.theta), &test, settings);
+            // The model on the held-out part, and its cost there.
+            let on_test = |c: &OeFit| refine::evaluate(&build, c.theta.clone(), &test, settings);
+            let mut at_test = on_test(&c);
             // A fit that ends above the base's own cost on training has stalled in a
             // valley of the base it started on: it is tried again from the other base
             // (with the starts read from that base's residuals), and the better stands.
@@ -403,7 +416,7 @@ fn round(
                     let again = fit_from(start, 15)?;
                     if again.ssr < c.ssr {
                         c = again;
-                        held_c = refine::segments_cost(&build(&c.theta), &test, settings);
+                        at_test = on_test(&c);
                     }
                 }
             }
@@ -413,21 +426,23 @@ fn round(
             // optimum would be scored, and refitted, from the wrong place, and only one
             // at the noise floor ends the search (below).
             if !at_noise_floor(c.cost_per_sample, c.samples)
-                && !at_noise_floor(held_c, test_samples)
+                && !at_noise_floor(at_test.cost_per_sample(), test_samples)
                 && c.cost_per_sample - 1.0 < 0.5 * (b.cost_per_sample - 1.0)
             {
                 let more = fit_from(c.end.clone(), 40)?;
                 if more.ssr < c.ssr {
                     c = more;
-                    held_c = refine::segments_cost(&build(&c.theta), &test, settings);
+                    at_test = on_test(&c);
                 }
             }
             let extra = e.params().len() as f64 - e.replaces().len() as f64;
+            let held_c = at_test.cost_per_sample();
             let sc = Scored {
                 criterion: bic(c.ssr) + extra * n_train.ln(),
                 held: held_c,
                 bounded: dead(&c.theta),
-                theta: c.theta.clone(),
+                train: c.end.clone(),
+                test: at_test,
             };
             // A candidate that passes is checked against the base it may have found: its
             // base parameters without the effect. A joint fit can leave the base's valley
@@ -486,7 +501,7 @@ fn round(
     if let Some(k) = best {
         candidates[k].selected = true;
     }
-    let chosen = best.and_then(|k| scored[k].take().map(|sc| (sigs[k].0, sc.theta)));
+    let chosen = best.and_then(|k| scored[k].take().map(|sc| (sigs[k].0, sc.train, sc.test)));
     Ok((
         Round { candidates, selected, friction_rmse: res.friction_rmse, breakaway_rmse: res.breakaway_rmse },
         chosen,
@@ -521,20 +536,23 @@ pub fn diagnose(
     });
     let (first, chosen) = round(rig, signals, None, base, unrefined, free, fit, settings)?;
     let mut rounds = vec![first];
-    let Some((li, theta_train)) = chosen else {
+    let Some((li, at_train, at_test)) = chosen else {
         return Ok(Diagnosis { rounds, selected: None, augmented: None });
     };
     let e = lib[li].as_ref();
     let fam = Family { rig, effect: Some(e) };
     let build = |t: &[f64]| fam.build(t);
-    let (segs, _) = refine::fittable_segments(signals, free);
+    // All data, the training part first: the round evaluated the start on both parts.
+    let (mut segs, test) = split(signals, free);
+    segs.extend(test);
+    let theta_train = at_train.theta.clone();
     let start_base: Params = theta_train[..9].try_into().expect("nine");
     let aug = refine::fit_output_error(
         &segs,
         space(Some(e), signals[0].dt, threshold, &start_base, free, &theta_train[9..], &build),
         settings,
         &refine::Until::converged(8),
-        None,
+        at_train.joined(at_test),
     )?;
     let model = build(&aug.theta);
     let aug_base: Params = aug.theta[..9].try_into().expect("nine");

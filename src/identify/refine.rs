@@ -262,6 +262,17 @@ const OUTER_ATOL: f64 = 5e-3;
 /// residuals when the solve's last simulation was at the optimum (as it is unless the
 /// last trial step was refused).
 fn solve_nuisance(model: &BeltModel, seg: &Segment, from: [f64; 3], settings: &Settings) -> Solved {
+    solve_nuisance_within(model, seg, from, settings, 30)
+}
+
+/// [`solve_nuisance`] in at most `iters` iterations.
+fn solve_nuisance_within(
+    model: &BeltModel,
+    seg: &Segment,
+    from: [f64; 3],
+    settings: &Settings,
+    iters: u64,
+) -> Solved {
     let problem = Nuisance::new(model, seg, settings);
     let p0 = DVector::from_vec(from.to_vec());
     // Resolved to a thousandth of the outer fit's resolution, so that the error summed
@@ -270,7 +281,7 @@ fn solve_nuisance(model: &BeltModel, seg: &Segment, from: [f64; 3], settings: &S
         .with_ftol(1e-10)
         .and_then(|s| s.with_atol(1e-3 * OUTER_ATOL))
         .expect("valid");
-    match Executor::new(problem, solver).configure(|s| s.param(p0).max_iters(30)).run() {
+    match Executor::new(problem, solver).configure(|s| s.param(p0).max_iters(iters)).run() {
         Ok(res) => match res.state.get_best_param() {
             Some(p) => {
                 let n = [p[0], p[1], p[2]];
@@ -435,6 +446,16 @@ pub(crate) struct Evaluation {
 }
 
 impl Evaluation {
+    /// The evaluation on the segments of both, when both are of the same parameters.
+    pub(crate) fn joined(mut self, other: Evaluation) -> Option<Evaluation> {
+        if self.theta != other.theta {
+            return None;
+        }
+        self.nuis.extend(other.nuis);
+        self.residuals.extend(other.residuals);
+        self.samples += other.samples;
+        Some(self)
+    }
     /// Cost per scored sample.
     pub(crate) fn cost_per_sample(&self) -> f64 {
         let ssr: f64 = self.residuals.iter().flatten().map(|r| r * r).sum();
@@ -688,6 +709,16 @@ pub(crate) fn fit_output_error(
         capped,
         jacobian,
     })
+}
+
+/// Cost per scored sample of `model` on the segments with each segment's state from one
+/// iteration of its solve from its own start: a third of a full solve's simulations,
+/// enough to rank starts whose costs differ by more than the solve's last iterations
+/// would change them.
+pub(crate) fn rough_cost(model: &BeltModel, segs: &[Segment], settings: &Settings) -> f64 {
+    let samples: usize = segs.iter().map(|s| s.x.len()).sum();
+    let total: f64 = segs.par_iter().map(|s| solve_nuisance_within(model, s, s.start, settings, 1).1).sum();
+    total / (2.0 * samples.max(1) as f64)
 }
 
 /// Cost per scored sample of a model on segments, each segment's initial state solved.
