@@ -7,6 +7,7 @@ use super::residuals::Residuals;
 use super::stats::{normal_isf, regression_z};
 use crate::identify::refine::Transform;
 use crate::model::*;
+use rayon::prelude::*;
 
 /// One parameter of an effect.
 #[derive(Clone, Copy, Debug)]
@@ -311,56 +312,66 @@ impl Effect for RippleEffect {
             dsum[p] += d;
         }
         let dw = 2.0 * std::f64::consts::PI * df;
-        let mut rot: Vec<(f64, f64, f64, f64)> = pts
-            .iter()
-            .map(|&(t, _, _)| {
-                let (s, c) = (2.0 * std::f64::consts::PI * f_lo * t).sin_cos();
-                let (sr, cr) = (dw * t).sin_cos();
-                (s, c, sr, cr)
-            })
-            .collect();
-        let mut sums = vec![(0.0, 0.0); nphase];
-        let mut best = (0.0, f_lo, 0.0, 0.0);
-        let mut m = 0usize;
-        let mut f = f_lo;
-        while f <= f_hi {
-            m += 1;
-            sums.iter_mut().for_each(|v| *v = (0.0, 0.0));
-            let (mut ss, mut cc, mut sc, mut sy, mut cy) = (0.0, 0.0, 0.0, 0.0, 0.0);
-            for (&(_, d, p), &(s, c, _, _)) in pts.iter().zip(&rot) {
-                sums[p].0 += s;
-                sums[p].1 += c;
-                ss += s * s;
-                cc += c * c;
-                sc += s * c;
-                sy += s * d;
-                cy += c * d;
-            }
-            for (p, &(sp, cp)) in sums.iter().enumerate() {
-                if count[p] > 0.0 {
-                    ss -= sp * sp / count[p];
-                    cc -= cp * cp / count[p];
-                    sc -= sp * cp / count[p];
-                    sy -= sp * dsum[p] / count[p];
-                    cy -= cp * dsum[p] / count[p];
+        let m = ((f_hi - f_lo) / df).floor().max(0.0) as usize + 1;
+        // The grid in a fixed number of blocks (the same result on any number of
+        // threads), each block's rotation started afresh from its first frequency.
+        const BLOCKS: usize = 16;
+        let per = m.div_ceil(BLOCKS);
+        let line = |k0: usize| {
+            let f0 = f_lo + k0 as f64 * df;
+            let mut rot: Vec<(f64, f64, f64, f64)> = pts
+                .iter()
+                .map(|&(t, _, _)| {
+                    let (s, c) = (2.0 * std::f64::consts::PI * f0 * t).sin_cos();
+                    let (sr, cr) = (dw * t).sin_cos();
+                    (s, c, sr, cr)
+                })
+                .collect();
+            let mut sums = vec![(0.0, 0.0); nphase];
+            let mut best = (0.0, f_lo, 0.0, 0.0);
+            for k in k0..(k0 + per).min(m) {
+                let f = f_lo + k as f64 * df;
+                sums.iter_mut().for_each(|v| *v = (0.0, 0.0));
+                let (mut ss, mut cc, mut sc, mut sy, mut cy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+                for (&(_, d, p), &(s, c, _, _)) in pts.iter().zip(&rot) {
+                    sums[p].0 += s;
+                    sums[p].1 += c;
+                    ss += s * s;
+                    cc += c * c;
+                    sc += s * c;
+                    sy += s * d;
+                    cy += c * d;
+                }
+                for (p, &(sp, cp)) in sums.iter().enumerate() {
+                    if count[p] > 0.0 {
+                        ss -= sp * sp / count[p];
+                        cc -= cp * cp / count[p];
+                        sc -= sp * cp / count[p];
+                        sy -= sp * dsum[p] / count[p];
+                        cy -= cp * dsum[p] / count[p];
+                    }
+                }
+                let det = ss * cc - sc * sc;
+                if det > 0.0 {
+                    let a = (cc * sy - sc * cy) / det;
+                    let b = (ss * cy - sc * sy) / det;
+                    let power = (a * sy + b * cy) / (r.sigma_x * r.sigma_x);
+                    if power > best.0 {
+                        best = (power, f, a, b);
+                    }
+                }
+                for v in rot.iter_mut() {
+                    let (s, c, sr, cr) = *v;
+                    *v = (s * cr + c * sr, c * cr - s * sr, sr, cr);
                 }
             }
-            let det = ss * cc - sc * sc;
-            if det > 0.0 {
-                let a = (cc * sy - sc * cy) / det;
-                let b = (ss * cy - sc * sy) / det;
-                let power = (a * sy + b * cy) / (r.sigma_x * r.sigma_x);
-                if power > best.0 {
-                    best = (power, f, a, b);
-                }
-            }
-            for v in rot.iter_mut() {
-                let (s, c, sr, cr) = *v;
-                *v = (s * cr + c * sr, c * cr - s * sr, sr, cr);
-            }
-            f += df;
-        }
-        let (power, f, a, b) = best;
+            best
+        };
+        let blocks: Vec<_> =
+            (0..m).step_by(per.max(1)).collect::<Vec<_>>().into_par_iter().map(line).collect();
+        // The strongest line, the lowest frequency of equals.
+        let (power, f, a, b) =
+            blocks.into_iter().fold((0.0, f_lo, 0.0, 0.0), |b, c| if c.0 > b.0 { c } else { b });
         // P(max of m chi2_2 > power) = 1 - (1 - exp(-power/2))^m.
         let p_one = (-power / 2.0).exp();
         let p = if p_one * m as f64 > 1e-6 { 1.0 - (1.0 - p_one).powf(m as f64) } else { p_one * m as f64 };

@@ -37,6 +37,7 @@ use crate::identify::{all_observations, belt_model, reconstruct::Signals};
 use crate::model::{BeltModel, BeltRig};
 use crate::sim::Settings;
 use effects::{library, Effect};
+use rayon::prelude::*;
 
 /// z-score above which a signature makes its effect a candidate (one-sided p 1.3e-3).
 pub const Z_SCREEN: f64 = 3.0;
@@ -173,7 +174,7 @@ pub fn screen(
     let res = residuals::residuals(model, signals);
     let lib = library();
     let sigs = lib
-        .iter()
+        .par_iter()
         .enumerate()
         .filter(|(_, e)| Some(e.name()) != skip)
         .map(|(i, e)| (i, e.signature(model, &res)))
