@@ -22,6 +22,18 @@ fn run(recs: &[PathBuf], stage: Stage) -> Identified {
     identify(&opts, &mut |_| {}).unwrap()
 }
 
+/// What `simulate` needs to write a recording of fixtures/models/`model`.toml to `out`.
+fn recording(model: &str, duration: f64, out: &Path) -> SimulateOptions {
+    SimulateOptions {
+        model: Some(root().join(format!("fixtures/models/{model}.toml"))),
+        duration: Some(duration),
+        no_plot: true,
+        measured_only: true,
+        out: Some(out.to_path_buf()),
+        ..Default::default()
+    }
+}
+
 fn noisy(dir: &str) -> PathBuf {
     root().join(format!("fixtures/models/si_{dir}_noisy.csv"))
 }
@@ -98,19 +110,30 @@ fn noise_free_recordings_give_the_parameters_to_a_thousandth() {
     let mut recs = Vec::new();
     for d in ["pos", "neg"] {
         let out = dir.join(format!("si_{d}_noisy.csv"));
-        let opts = SimulateOptions {
-            model: Some(root().join(format!("fixtures/models/si_{d}.toml"))),
-            duration: Some(10.0),
-            no_plot: true,
-            measured_only: true,
-            out: Some(out.clone()),
-            ..Default::default()
-        };
-        commands::simulate(&opts, |_, _| {}).unwrap();
+        commands::simulate(&recording(&format!("si_{d}"), 10.0, &out), |_, _| {}).unwrap();
         recs.push(out);
     }
     let id = run(&recs, Stage::OutputError);
     check(&id, &NAMES, 0.001);
+}
+
+/// A long recording (more than twice refine's subset of cycles, so that the refinement
+/// starts on a spread subset of them): the same parameters come back as from a short
+/// one, and the refinement ends at the noise floor.
+#[test]
+fn a_long_recording_is_refined_to_the_noise_floor() {
+    let dir = std::env::temp_dir().join(format!("frictionid-long-{}", std::process::id()));
+    let out = dir.join("si_pos_noisy.csv");
+    // The fixtures' sensor noise.
+    let opts = SimulateOptions { noise_x: 1e-5, noise_phi: 1e-4, ..recording("si_pos", 50.0, &out) };
+    commands::simulate(&opts, |_, _| {}).unwrap();
+    let id = run(&[out], Stage::OutputError);
+    let r = id.refined.as_ref().unwrap();
+    assert!(r.segments >= 128, "{} segments: the subset is not exercised", r.segments);
+    assert!(!id.warnings.iter().any(|w| w.contains("stopped at its cap")), "{:?}", id.warnings);
+    assert!(r.cost_per_sample < 1.5 && r.cost_per_sample > 0.5, "cost per sample {}", r.cost_per_sample);
+    check(&id, &["Tinf_n", "mu0"], 0.01);
+    check(&id, &["t1", "t2"], 0.05);
 }
 
 /// The identified model, simulated again from the recording's state, has the

@@ -598,7 +598,10 @@ pub struct OeFit {
 /// A test of the full parameter vector after each accepted step of a fit: true ends it.
 pub(crate) type ThetaStop = std::sync::Arc<dyn Fn(&[f64]) -> bool + Send + Sync>;
 
-/// Iterations the refinement may take (a recording of 10^6 samples has needed more).
+/// Cycles of a long recording that its refinement is first fitted on (see [`refine`]).
+const SUBSET: usize = 64;
+
+/// Iterations the refinement may take.
 const REFINE_ITERS: u64 = 60;
 
 /// The relative cost decrease that ends a fit whose result is the model itself (with
@@ -776,20 +779,34 @@ pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settin
     }
     let free = free_parameters(signals, &start.identified);
     let build = |p: &[f64]| belt_model(rig, p.try_into().expect("nine parameters"));
-    let space = Space {
-        theta: start.params.to_vec(),
+    let space = |theta: Vec<f64>| Space {
+        theta,
         free: free.clone(),
         transform: vec![Transform::Log; 9],
         build: &build,
     };
+    let as_input = |e: crate::Error| match e {
+        crate::Error::Usage(m) => data_error(m),
+        e => e,
+    };
     let first = evaluate(&build, start.params.to_vec(), &segs, settings);
     let cost_before = first.cost_per_sample();
-    let oe = fit_output_error(&segs, space, settings, &Until::converged(REFINE_ITERS), Some(first)).map_err(
-        |e| match e {
-            crate::Error::Usage(m) => data_error(m),
-            e => e,
-        },
-    )?;
+    // A long recording is refined first on a subset of its cycles spread over it (every
+    // k-th, some SUBSET of them): from that optimum, a few of the full fit's standard
+    // errors away, the fit on all cycles ends in a few iterations, where from the
+    // equation-error start every iteration on all of them would travel the whole way.
+    let stride = segs.len() / SUBSET;
+    let (theta0, seed) = if stride >= 2 {
+        let subset: Vec<Segment> = segs.iter().step_by(stride).cloned().collect();
+        let until = Until { stderr: false, ..Until::converged(REFINE_ITERS) };
+        let sub = fit_output_error(&subset, space(start.params.to_vec()), settings, &until, None)
+            .map_err(as_input)?;
+        (sub.theta, None)
+    } else {
+        (start.params.to_vec(), Some(first))
+    };
+    let oe = fit_output_error(&segs, space(theta0), settings, &Until::converged(REFINE_ITERS), seed)
+        .map_err(as_input)?;
     let params: Params = oe.theta.clone().try_into().expect("nine parameters");
     let j = oe.jacobian.clone().expect("asked for");
     let (chi2, iterations, samples) = (oe.chi2, oe.iterations, oe.samples);
