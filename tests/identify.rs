@@ -117,7 +117,7 @@ fn noise_free_recordings_give_the_parameters_to_a_thousandth() {
     check(&id, &NAMES, 0.001);
 }
 
-/// A long recording (more than twice refine's subset of cycles, so that the refinement
+/// A long recording (at least twice the cycles of refine's subset, so that the refinement
 /// starts on a spread subset of them): the same parameters come back as from a short
 /// one, and the refinement ends at the noise floor.
 #[test]

@@ -312,7 +312,14 @@ impl Effect for RippleEffect {
             dsum[p] += d;
         }
         let dw = 2.0 * std::f64::consts::PI * df;
-        let m = ((f_hi - f_lo) / df).floor().max(0.0) as usize + 1;
+        if !(f_hi >= f_lo) {
+            return Signature::none(
+                "a recording too short for a line below a tenth of the sampling rate",
+                default,
+            );
+        }
+        // The grid f_lo + k df up to f_hi, f_hi itself included when the grid lands on it.
+        let m = ((f_hi - f_lo) / df + 1e-9).floor() as usize + 1;
         // The grid in a fixed number of blocks (the same result on any number of
         // threads), each block's rotation started afresh from its first frequency.
         const BLOCKS: usize = 16;

@@ -12,10 +12,9 @@
 use super::residuals::friction_residuals;
 use crate::identify::lm::LevenbergMarquardt;
 use crate::identify::reconstruct::Signals;
-use crate::identify::refine::Space;
+use crate::identify::refine::{forward, Space};
 use argmin::core::{Error as ArgminError, Executor, Jacobian, Operator, State};
 use nalgebra::{DMatrix, DVector};
-use rayon::prelude::*;
 
 /// The friction residuals of the model at transformed free parameters `z`.
 struct LawProblem<'a> {
@@ -42,20 +41,19 @@ impl Jacobian for LawProblem<'_> {
     type Param = DVector<f64>;
     type Jacobian = DMatrix<f64>;
     fn jacobian(&self, z: &DVector<f64>) -> Result<DMatrix<f64>, ArgminError> {
+        let k = z.len();
         // The law is evaluated to rounding (no integrator): forward differences with a
-        // step near the square root of the machine epsilon, the columns at once (each
-        // evaluation passes over the whole recording).
-        const STEP: f64 = 1e-7;
-        let at = self.eval(z);
-        let columns: Vec<Vec<f64>> = (0..z.len())
-            .into_par_iter()
-            .map(|c| {
+        // step near the square root of the machine epsilon.
+        Ok(forward(
+            k,
+            |c, h| {
                 let mut zz = z.clone();
-                zz[c] += STEP;
-                self.eval(&zz).iter().zip(&at).map(|(u, a)| (u - a) / STEP).collect()
-            })
-            .collect();
-        Ok(DMatrix::from_fn(at.len(), z.len(), |r, c| columns[c][r]))
+                zz[c] += h;
+                self.eval(&zz)
+            },
+            &vec![1e-7; k],
+            &self.eval(z),
+        ))
     }
 }
 

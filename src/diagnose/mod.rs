@@ -55,7 +55,8 @@ pub struct Candidate {
     pub z: f64,
     pub detail: String,
     pub fitted: bool,
-    /// Fitted values of the effect's parameters with standard errors (name, value, se).
+    /// Fitted values of the effect's parameters with standard errors (name, value, se;
+    /// the se from the training fit's last Jacobian, at its end or one step before it).
     pub values: Vec<(String, f64, f64)>,
     /// BIC of the augmented fit minus the base fit (negative: better), against the final
     /// base of the round (refitted from a candidate's own base where that did better).
@@ -334,13 +335,14 @@ fn round(
             let e = lib[*li].as_ref();
             let fam = Family { rig, effect: Some(e) };
             let build = |t: &[f64]| fam.build(t);
-            // Starts: the effect's starts on the base its signature is stronger on (the
-            // refinement may have absorbed the effect into the branches, a static value
-            // raised by a spike at zero speed, where the equation-error fit had not),
-            // each read from that base's residuals, and the equation-error fit of base
-            // and effect together from the data's own start. The start the training
-            // data like best, then the fit from there.
-            // (A signature measured on one base only is read there.)
+            // Starts: the effect's starts on both bases (the refinement may have absorbed
+            // the effect into the branches, a static value raised by a spike at zero
+            // speed, where the equation-error fit had not), each read from that base's
+            // residuals, and the equation-error fit of base and effect together from the
+            // data's own start. The start the training data like best, then the fit from
+            // there. `on` is the base the signature is stronger on, `other` the other
+            // (a signature measured on one base only is read there): a fit that stalls
+            // is tried again from the best start of the base it did not start on.
             let (zu, zr) = (&sigs_u[k].1, sig);
             let on_unrefined = if zu.measured != zr.measured { zu.measured } else { zu.z > zr.z };
             let ((on, sig), (other, sig_other)) = if on_unrefined {
@@ -348,12 +350,19 @@ fn round(
             } else {
                 ((&b.theta[..9], sig), (&unrefined[..], &sigs_u[k].1))
             };
-            // The effect's starts on a base, each evaluated on the training part.
-            // (Ranked by a rough cost, see `refine::rough_cost`; the start taken is then
-            // evaluated in full.)
-            let score = |theta: Vec<f64>| (refine::rough_cost(&build(&theta), &train, settings), theta);
-            let evaluated = |theta: Vec<f64>| refine::evaluate(&build, theta, &train, settings);
-            let on_base = |p: &[f64], sig: &effects::Signature| -> Vec<(f64, Vec<f64>)> {
+            // The effect's starts on a base, each evaluated on the training part where the
+            // fit starts (its velocity constants lifted by `space`). (Ranked by a rough
+            // cost, see `refine::Rough`; the start taken is then evaluated in full, from
+            // there.)
+            let score = |theta: Vec<f64>| {
+                let base: Params = theta[..9].try_into().expect("nine");
+                let theta = space(Some(e), dt, floor, &base, free, &theta[9..], &build).theta;
+                (refine::rough(&build(&theta), &train, settings), theta)
+            };
+            let evaluated = |(r, theta): (refine::Rough, Vec<f64>)| {
+                refine::evaluate(&build, theta, &train, settings, Some(r))
+            };
+            let on_base = |p: &[f64], sig: &effects::Signature| -> Vec<(refine::Rough, Vec<f64>)> {
                 e.starts(sig).into_iter().map(|st| score(p.iter().cloned().chain(st).collect())).collect()
             };
             let mut law_base: Params = b.theta[..9].try_into().expect("nine");
@@ -374,11 +383,11 @@ fn round(
                 // (The velocity constants are lifted off zero by `space`.)
                 (0..9).all(|i| !free[i] || [2, 6, 7].contains(&i) || theta[i] > 1e-30) && !dead(theta)
             };
-            let best_live = |mut starts: Vec<(f64, Vec<f64>)>| {
+            let best_live = |mut starts: Vec<(refine::Rough, Vec<f64>)>| {
                 if starts.iter().any(|s| live(&s.1)) {
                     starts.retain(|s| live(&s.1));
                 }
-                starts.into_iter().min_by(|a, b| a.0.total_cmp(&b.0)).map(|s| evaluated(s.1))
+                starts.into_iter().min_by(|a, b| a.0.cost.total_cmp(&b.0.cost)).map(evaluated)
             };
             // The starts on both bases: where the signature is weaker the base may
             // already sit next to the effect's optimum (or, for an effect the data do
@@ -388,7 +397,7 @@ fn round(
             let mut starts: Vec<_> = starts_on.iter().chain(&starts_other).cloned().collect();
             starts.push(score(law_start));
             let first = best_live(starts).expect("the law start at least");
-            let first_on_other = first.theta[..9] == other[..9];
+            let first_on_other = starts_other.iter().any(|s| s.1 == first.theta);
             // A fit that drives an effect parameter to the end of its range is ended
             // there: such a candidate is not selected (`passes`), and a parameter out
             // there has no gradient to come back with (e^-15 of its slope).
@@ -404,11 +413,11 @@ fn round(
             };
             let mut c = fit_from(first, 15)?;
             // The model on the held-out part, and its cost there.
-            let on_test = |c: &OeFit| refine::evaluate(&build, c.theta.clone(), &test, settings);
+            let on_test = |c: &OeFit| refine::evaluate(&build, c.theta.clone(), &test, settings, None);
             let mut at_test = on_test(&c);
             // A fit that ends above the base's own cost on training has stalled in a
-            // valley of the base it started on: it is tried again from the other base
-            // (with the starts read from that base's residuals), and the better stands.
+            // valley: it is tried again from the best start on the base it did not start
+            // on (with the starts read from that base's residuals), and the better stands.
             // (Not one that ended at the end of a parameter's range: the data drove the
             // effect out of the model.)
             if c.cost_per_sample > b.cost_per_sample && !dead(&c.theta) {
@@ -453,7 +462,7 @@ fn round(
             // the two bases' held-out costs, both fits of the same model).
             if passes(&sc, bic(b.ssr), held_b, margin) {
                 let null: Params = c.theta[..9].try_into().expect("nine");
-                let at_null = refine::evaluate(&build0, null.to_vec(), &train, settings);
+                let at_null = refine::evaluate(&build0, null.to_vec(), &train, settings, None);
                 if 2.0 * c.samples as f64 * at_null.cost_per_sample() < b.ssr {
                     let b2 = fit_base(&null, Some(at_null))?;
                     if b2.ssr < b.ssr {

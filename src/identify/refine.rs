@@ -167,18 +167,13 @@ fn residuals(model: &BeltModel, seg: &Segment, nuis: &[f64; 3], settings: &Setti
 /// caller gives the steps ([`fd_step`] for the friction parameters).
 pub(crate) fn forward(
     k: usize,
-    eval: impl Fn(usize, f64) -> Vec<f64>,
+    eval: impl Fn(usize, f64) -> Vec<f64> + Sync,
     steps: &[f64],
     at: &[f64],
 ) -> DMatrix<f64> {
-    let mut j = DMatrix::zeros(at.len(), k);
-    for c in 0..k {
-        let up = eval(c, steps[c]);
-        for r in 0..at.len() {
-            j[(r, c)] = (up[r] - at[r]) / steps[c];
-        }
-    }
-    j
+    // The columns at once: each is a simulation, or a pass over a whole recording.
+    let up: Vec<Vec<f64>> = (0..k).into_par_iter().map(|c| eval(c, steps[c])).collect();
+    DMatrix::from_fn(at.len(), k, |r, c| (up[c][r] - at[r]) / steps[c])
 }
 
 /// The step of the forward differences, relative to a coordinate's scale: the square
@@ -223,12 +218,13 @@ impl Nuisance<'_> {
     /// The Jacobian at `n`, whose residuals are `at`.
     fn jac(&self, n: &[f64; 3], at: &[f64]) -> DMatrix<f64> {
         let steps: Vec<f64> = self.seg.scale.iter().map(|s| NUISANCE_STEP * s).collect();
+        let (model, seg, settings) = (self.model, self.seg, self.settings);
         forward(
             3,
             |c, h| {
                 let mut m = *n;
                 m[c] += h;
-                residuals(self.model, self.seg, &m, self.settings)
+                residuals(model, seg, &m, settings)
             },
             &steps,
             at,
@@ -486,13 +482,23 @@ pub(crate) fn evaluate(
     theta: Vec<f64>,
     segs: &[Segment],
     settings: &Settings,
+    from: Option<Rough>,
 ) -> Evaluation {
-    let starts: Nuisances = segs.iter().map(|s| s.start).collect();
+    let starts: Nuisances = match from {
+        Some(r) if r.nuis.len() == segs.len() => r.nuis,
+        _ => segs.iter().map(|s| s.start).collect(),
+    };
     let (nuis, residuals) = solve_all(&build(&theta), segs, &starts, settings);
     Evaluation { theta, nuis, residuals, samples: segs.iter().map(|s| s.x.len()).sum() }
 }
 
 impl Outer<'_> {
+    /// The last Jacobian, if it was at `z` (any point: `None`).
+    fn cached_jacobian(&self, z: Option<&DVector<f64>>) -> Option<DMatrix<f64>> {
+        let last = self.last_jacobian.lock().ok()?;
+        last.as_ref().filter(|(at, _)| z.is_none_or(|z| at == z)).map(|(_, j)| j.clone())
+    }
+
     fn model(&self, z: &DVector<f64>) -> BeltModel {
         (self.space.build)(&self.space.params(z))
     }
@@ -525,9 +531,7 @@ impl Jacobian for Outer<'_> {
     type Param = DVector<f64>;
     type Jacobian = DMatrix<f64>;
     fn jacobian(&self, z: &DVector<f64>) -> std::result::Result<DMatrix<f64>, ArgminError> {
-        if let Some((_, j)) =
-            self.last_jacobian.lock().ok().and_then(|l| l.as_ref().filter(|(at, _)| at == z).cloned())
-        {
+        if let Some(j) = self.cached_jacobian(Some(z)) {
             return Ok(j);
         }
         let Evaluated { nuis: opt, residuals: at, .. } = self.evaluate(z);
@@ -598,7 +602,8 @@ pub struct OeFit {
 /// A test of the full parameter vector after each accepted step of a fit: true ends it.
 pub(crate) type ThetaStop = std::sync::Arc<dyn Fn(&[f64]) -> bool + Send + Sync>;
 
-/// Cycles of a long recording that its refinement is first fitted on (see [`refine`]).
+/// Cycles of a long recording that its refinement is first fitted on, about (see
+/// [`refine`]).
 const SUBSET: usize = 64;
 
 /// Iterations the refinement may take.
@@ -616,8 +621,8 @@ pub(crate) struct Until {
     pub ftol: f64,
     /// A test of the parameters after each accepted step: true ends the fit there.
     pub stop: Option<ThetaStop>,
-    /// Whether the standard errors are wanted: they take a Jacobian at the end, unless
-    /// the fit ended where it had one.
+    /// Whether the standard errors are wanted at the end exactly: they take a Jacobian
+    /// there, unless the fit ended where it had one (else they come from the last one).
     pub stderr: bool,
 }
 
@@ -640,16 +645,17 @@ pub(crate) fn fit_output_error(
     let samples: usize = segs.iter().map(|s| s.x.len()).sum();
     let z0 = space.z0();
     let (nuis, last) = match seed {
-        Some(e) => {
-            // Its states start the solves even where `space` moved the start.
-            let at = (e.theta == space.theta).then(|| Evaluated {
-                z: z0.clone(),
-                nuis: e.nuis.clone(),
-                residuals: e.residuals,
-            });
+        Some(e) if e.nuis.len() == segs.len() => {
+            // It is the fit's first evaluation where it is at the fit's start (to the
+            // rounding of the coordinates' round trip); its states start the solves even
+            // where `space` moved the start.
+            let p0 = space.params(&z0);
+            let same = e.theta.len() == p0.len()
+                && e.theta.iter().zip(&p0).all(|(a, b)| (a - b).abs() <= 1e-12 * a.abs().max(b.abs()));
+            let at = same.then(|| Evaluated { z: z0.clone(), nuis: e.nuis.clone(), residuals: e.residuals });
             (e.nuis, at)
         }
-        None => (segs.iter().map(|s| s.start).collect(), None),
+        _ => (segs.iter().map(|s| s.start).collect(), None),
     };
     let outer = Outer {
         space,
@@ -679,15 +685,13 @@ pub(crate) fn fit_output_error(
     let outer = res.problem.problem.expect("the problem comes back");
     let at = outer.evaluate(&z);
     let r = DVector::from_vec(at.residuals.concat());
-    let cached = outer
-        .last_jacobian
-        .lock()
-        .ok()
-        .and_then(|l| l.as_ref().filter(|(p, _)| p == &z).map(|(_, j)| j.clone()));
-    let jacobian = match cached {
+    // The standard errors from the Jacobian at the end; a fit that does not ask for them
+    // exactly takes the last one at hand (one step before the end, a step that gained
+    // less than the fit resolves).
+    let jacobian = match outer.cached_jacobian(Some(&z)) {
         Some(j) => Some(j),
         None if until.stderr => Some(outer.jacobian(&z).map_err(|e| crate::Error::Usage(e.to_string()))?),
-        None => None,
+        None => outer.cached_jacobian(None),
     };
     let theta = outer.space.params(&z);
     let n_par = outer.space.free.len() + 3 * segs.len();
@@ -714,20 +718,32 @@ pub(crate) fn fit_output_error(
     })
 }
 
-/// Cost per scored sample of `model` on the segments with each segment's state from one
-/// iteration of its solve from its own start: a third of a full solve's simulations,
-/// enough to rank starts whose costs differ by more than the solve's last iterations
-/// would change them.
-pub(crate) fn rough_cost(model: &BeltModel, segs: &[Segment], settings: &Settings) -> f64 {
+/// A model on segments with each segment's state from one iteration of its solve from
+/// its own start: a third of a full solve's simulations, enough to rank starts whose
+/// costs differ by more than the solve's last iterations would change them, and a start
+/// for those iterations ([`evaluate`]).
+#[derive(Clone)]
+pub(crate) struct Rough {
+    /// Cost per scored sample.
+    pub cost: f64,
+    nuis: Nuisances,
+}
+
+/// [`Rough`] for `model` on the segments.
+pub(crate) fn rough(model: &BeltModel, segs: &[Segment], settings: &Settings) -> Rough {
     let samples: usize = segs.iter().map(|s| s.x.len()).sum();
-    let total: f64 = segs.par_iter().map(|s| solve_nuisance_within(model, s, s.start, settings, 1).1).sum();
-    total / (2.0 * samples.max(1) as f64)
+    let solved: Vec<Solved> =
+        segs.par_iter().map(|s| solve_nuisance_within(model, s, s.start, settings, 1)).collect();
+    let total: f64 = solved.iter().map(|s| s.1).sum();
+    Rough { cost: total / (2.0 * samples.max(1) as f64), nuis: solved.into_iter().map(|s| s.0).collect() }
 }
 
 /// Cost per scored sample of a model on segments, each segment's initial state solved.
 pub(crate) fn segments_cost(model: &BeltModel, segs: &[Segment], settings: &Settings) -> f64 {
     let samples: usize = segs.iter().map(|s| s.x.len()).sum();
-    let total: f64 = segs.par_iter().map(|s| solve_nuisance(model, s, s.start, settings).1).sum();
+    // (Summed in order: the same cost on any number of threads.)
+    let each: Vec<f64> = segs.par_iter().map(|s| solve_nuisance(model, s, s.start, settings).1).collect();
+    let total: f64 = each.iter().sum();
     total / (2.0 * samples.max(1) as f64)
 }
 
@@ -789,10 +805,11 @@ pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settin
         crate::Error::Usage(m) => data_error(m),
         e => e,
     };
-    let first = evaluate(&build, start.params.to_vec(), &segs, settings);
+    let first = evaluate(&build, start.params.to_vec(), &segs, settings, None);
     let cost_before = first.cost_per_sample();
-    // A long recording is refined first on a subset of its cycles spread over it (every
-    // k-th, some SUBSET of them): from that optimum, a few of the full fit's standard
+    // A long recording (at least twice SUBSET cycles) is refined first on a subset of its
+    // cycles spread over it (every k-th, k = N / SUBSET: SUBSET to 2 SUBSET - 1 of them):
+    // from that optimum, a few of the full fit's standard
     // errors away, the fit on all cycles ends in a few iterations, where from the
     // equation-error start every iteration on all of them would travel the whole way.
     let stride = segs.len() / SUBSET;
