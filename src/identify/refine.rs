@@ -476,9 +476,21 @@ fn solve_all(
         .unzip()
 }
 
-/// The model `build(theta)` on the segments, each segment's state solved from its own start.
+/// The model `build(theta)` on the segments, each segment's state solved from its own
+/// start, or on from its state in `from`.
 pub(crate) fn evaluate(
     build: &(dyn Fn(&[f64]) -> BeltModel + Sync),
+    theta: Vec<f64>,
+    segs: &[Segment],
+    settings: &Settings,
+    from: Option<Rough>,
+) -> Evaluation {
+    evaluate_model(&build(&theta), theta, segs, settings, from)
+}
+
+/// [`evaluate`] of `model`, whose parameters are `theta`.
+fn evaluate_model(
+    model: &BeltModel,
     theta: Vec<f64>,
     segs: &[Segment],
     settings: &Settings,
@@ -488,7 +500,7 @@ pub(crate) fn evaluate(
         Some(r) if r.nuis.len() == segs.len() => r.nuis,
         _ => segs.iter().map(|s| s.start).collect(),
     };
-    let (nuis, residuals) = solve_all(&build(&theta), segs, &starts, settings);
+    let (nuis, residuals) = solve_all(model, segs, &starts, settings);
     Evaluation { theta, nuis, residuals, samples: segs.iter().map(|s| s.x.len()).sum() }
 }
 
@@ -740,11 +752,7 @@ pub(crate) fn rough(model: &BeltModel, segs: &[Segment], settings: &Settings) ->
 
 /// Cost per scored sample of a model on segments, each segment's initial state solved.
 pub(crate) fn segments_cost(model: &BeltModel, segs: &[Segment], settings: &Settings) -> f64 {
-    let samples: usize = segs.iter().map(|s| s.x.len()).sum();
-    // (Summed in order: the same cost on any number of threads.)
-    let each: Vec<f64> = segs.par_iter().map(|s| solve_nuisance(model, s, s.start, settings).1).collect();
-    let total: f64 = each.iter().sum();
-    total / (2.0 * samples.max(1) as f64)
+    evaluate_model(model, Vec::new(), segs, settings, None).cost_per_sample()
 }
 
 /// Which branches the output-error fit can use: those the equation-error fit
