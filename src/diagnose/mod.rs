@@ -646,25 +646,21 @@ mod tests {
         let free = [false, false, false, true, true, true, true, true, true];
         let (segs, _) = refine::fittable_segments(&signals, &free);
         let settings = crate::identify::sim_settings();
-        let fit = refine::fit_output_error(
-            &segs,
-            space(Some(e), signals[0].dt, 0.0, &base, &free, &[0.15, 0.05], &build),
-            &settings,
-            &refine::Until::converged(60),
-            None,
-        )
-        .unwrap();
+        let fit_within = |iters: u64| {
+            refine::fit_output_error(
+                &segs,
+                space(Some(e), signals[0].dt, 0.0, &base, &free, &[0.15, 0.05], &build),
+                &settings,
+                &refine::Until::converged(iters),
+                None,
+            )
+            .unwrap()
+        };
+        let fit = fit_within(60);
         assert!(at_noise_floor(fit.cost_per_sample, fit.samples), "cost {}", fit.cost_per_sample);
         assert!(!fit.capped, "{} iterations", fit.iterations);
         // One iteration is not enough from there: the fit says it stopped at its cap.
-        let short = refine::fit_output_error(
-            &segs,
-            space(Some(e), signals[0].dt, 0.0, &base, &free, &[0.15, 0.05], &build),
-            &settings,
-            &refine::Until::converged(1),
-            None,
-        )
-        .unwrap();
+        let short = fit_within(1);
         assert!(short.capped && short.iterations == 1);
         let (g, tau) = (fit.theta[9], fit.theta[10]);
         assert!((g / 0.3 - 1.0).abs() < 0.05 && (tau / 0.05 - 1.0).abs() < 0.05, "g {g}, tau {tau}");
