@@ -543,9 +543,6 @@ impl Jacobian for Outer<'_> {
     type Param = DVector<f64>;
     type Jacobian = DMatrix<f64>;
     fn jacobian(&self, z: &DVector<f64>) -> std::result::Result<DMatrix<f64>, ArgminError> {
-        if let Some(j) = self.cached_jacobian(Some(z)) {
-            return Ok(j);
-        }
         let Evaluated { nuis: opt, residuals: at, .. } = self.evaluate(z);
         let model = self.model(z);
         if let Ok(mut c) = self.nuis.lock() {
@@ -817,9 +814,9 @@ pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settin
     let cost_before = first.cost_per_sample();
     // A long recording (at least twice SUBSET cycles) is refined first on a subset of its
     // cycles spread over it (every k-th, k = N / SUBSET: SUBSET to 2 SUBSET - 1 of them):
-    // from that optimum, a few of the full fit's standard
-    // errors away, the fit on all cycles ends in a few iterations, where from the
-    // equation-error start every iteration on all of them would travel the whole way.
+    // from that optimum, a few of the full fit's standard errors away, the fit on all
+    // cycles ends in a few iterations, where from the equation-error start every
+    // iteration on all of them would travel the whole way.
     let stride = segs.len() / SUBSET;
     let (theta0, seed) = if stride >= 2 {
         let subset: Vec<Segment> = segs.iter().step_by(stride).cloned().collect();
