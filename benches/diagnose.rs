@@ -3,7 +3,8 @@
 //!
 //! Each recording of fixtures/models (the control and one per effect) is identified
 //! twice, with `--no-diagnose` and with the diagnosis, in turn FRICTIONID_BENCH_REPS times
-//! (default 1), the shortest of each kept. Prints a markdown table: the two times, their ratio
+//! (default 1), the shortest of each kept; FRICTIONID_BENCH_ONLY (comma-separated parts of
+//! the names) picks recordings. Prints a markdown table: the two times, their ratio
 //! (issue 4 asks for at most 3), and what the diagnosis selected.
 
 use frictionid::identify::{identify, Options, Stage};
@@ -25,7 +26,11 @@ fn main() {
     println!("| recording | identify [s] | with diagnosis [s] | ratio | selected |");
     println!("|---|---|---|---|---|");
     let mut worst: f64 = 0.0;
-    for f in fixtures {
+    // FRICTIONID_BENCH_ONLY=stribeck,ripple: only the recordings whose names contain one of these.
+    let only: Vec<String> = std::env::var("FRICTIONID_BENCH_ONLY")
+        .map(|v| v.split(',').map(str::to_string).collect())
+        .unwrap_or_default();
+    for f in fixtures.into_iter().filter(|f| only.is_empty() || only.iter().any(|o| f.contains(o.as_str()))) {
         let run = |diagnose: bool| {
             let opts = Options {
                 recordings: vec![root.join("fixtures/models").join(f)],

@@ -216,12 +216,22 @@ impl BeltModel {
     pub fn belt(&self, v_b: f64, t: f64) -> (f64, f64, f64) {
         match &self.effects.belt_speed_ripple {
             None => (v_b, 0.0, 0.0),
-            Some(r) => {
-                let om = 2.0 * std::f64::consts::PI * r.f;
-                let (s, c) = (om * t + r.psi).sin_cos();
-                (v_b * (1.0 + r.eps * s), v_b * r.eps * om * c, -v_b * r.eps * om * om * s)
-            }
+            Some(r) => r.belt(v_b, (r.omega() * t + r.psi).sin_cos()),
         }
+    }
+}
+
+impl BeltSpeedRipple {
+    /// Angular frequency [rad/s].
+    pub fn omega(&self) -> f64 {
+        2.0 * std::f64::consts::PI * self.f
+    }
+
+    /// Belt velocity and its first two time derivatives for a nominal belt speed `v_b`,
+    /// from the sine and cosine of the ripple's phase.
+    pub fn belt(&self, v_b: f64, (s, c): (f64, f64)) -> (f64, f64, f64) {
+        let om = self.omega();
+        (v_b * (1.0 + self.eps * s), v_b * self.eps * om * c, -v_b * self.eps * om * om * s)
     }
 }
 

@@ -88,6 +88,66 @@ pub struct BeltSystem {
     static_neg: f64,
     /// How long the block has been stuck when a run starts stuck [s].
     pub stuck_for: f64,
+    /// The ripple's phase at the last time it was computed in full.
+    ripple: RipplePhase,
+}
+
+/// The sine and cosine of a rippling belt's phase `omega t + psi`, from those at an
+/// anchor time `t_a` by the angle-addition formulas and short Taylor series of the
+/// offset `omega (t - t_a)`, while that stays within [`RipplePhase::REACH`]; beyond, the
+/// anchor moves to `t`. A simulation asks at the stages and the event tests of each
+/// step, all within a step of one another, and a sine and cosine each time was a
+/// third of its cost. The result is as accurate as the direct one (the offset's
+/// rounding is that of a number below REACH, not of the whole phase).
+#[derive(Clone, Debug)]
+struct RipplePhase(std::cell::Cell<(f64, f64, f64)>);
+
+impl RipplePhase {
+    /// The largest offset [rad] taken from the anchor: the series below (to x^13 and
+    /// x^14) then err by below 1e-21.
+    const REACH: f64 = 0.25;
+
+    fn new() -> Self {
+        RipplePhase(std::cell::Cell::new((f64::NAN, 0.0, 0.0)))
+    }
+
+    fn sin_cos(&self, omega: f64, psi: f64, t: f64) -> (f64, f64) {
+        let (ta, sa, ca) = self.0.get();
+        let x = omega * (t - ta);
+        if x.abs() <= Self::REACH {
+            let (sx, cx) = small_sin_cos(x);
+            (sa * cx + ca * sx, ca * cx - sa * sx)
+        } else {
+            let (s, c) = (omega * t + psi).sin_cos();
+            self.0.set((t, s, c));
+            (s, c)
+        }
+    }
+}
+
+/// sin x and cos x for |x| <= [`RipplePhase::REACH`] by their Taylor series in x^2,
+/// evaluated by Estrin's scheme: pairs of terms at once, so that the multiplications
+/// do not wait on one another as Horner's chain does (which made this as slow as the
+/// library's sine and cosine).
+fn small_sin_cos(x: f64) -> (f64, f64) {
+    // (-1)^k / (2k + 1)! and (-1)^k / (2k)!.
+    const S: [f64; 7] =
+        [1.0, -1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0, 1.0 / 362880.0, -1.0 / 39916800.0, 1.0 / 6227020800.0];
+    const C: [f64; 8] = [
+        1.0,
+        -1.0 / 2.0,
+        1.0 / 24.0,
+        -1.0 / 720.0,
+        1.0 / 40320.0,
+        -1.0 / 3628800.0,
+        1.0 / 479001600.0,
+        -1.0 / 87178291200.0,
+    ];
+    let y = x * x;
+    let (y2, y4) = (y * y, y * y * y * y);
+    let s = (S[0] + S[1] * y) + y2 * (S[2] + S[3] * y) + y4 * ((S[4] + S[5] * y) + y2 * S[6]);
+    let c = (C[0] + C[1] * y) + y2 * (C[2] + C[3] * y) + y4 * ((C[4] + C[5] * y) + y2 * (C[6] + C[7] * y));
+    (x * s, c)
 }
 
 impl BeltSystem {
@@ -98,12 +158,15 @@ impl BeltSystem {
         let r = &model.rig;
         let spring = r.k1 * v_b.abs() * (r.m / r.k1).sqrt();
         let f_scale = static_pos.max(static_neg).max(if spring > 0.0 { spring } else { 1.0 } * 1e-6);
-        BeltSystem { model, v_b, f_scale, static_pos, static_neg, stuck_for: 0.0 }
+        BeltSystem { model, v_b, f_scale, static_pos, static_neg, stuck_for: 0.0, ripple: RipplePhase::new() }
     }
 
     /// Belt velocity and its first two derivatives at `t`.
     pub fn belt(&self, t: f64) -> (f64, f64, f64) {
-        self.model.belt(self.v_b, t)
+        match &self.model.effects.belt_speed_ripple {
+            None => (self.v_b, 0.0, 0.0),
+            Some(r) => r.belt(self.v_b, self.ripple.sin_cos(r.omega(), r.psi, t)),
+        }
     }
 
     /// The `fade` factor after sliding `s`.
@@ -490,5 +553,56 @@ fn flip(on_far_side: bool, g: f64) -> f64 {
         -g
     } else {
         g
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::BeltSpeedRipple;
+
+    /// The series agree with the library's sine and cosine to two units in the last
+    /// place over the whole reach.
+    #[test]
+    fn the_short_series_are_the_sine_and_cosine() {
+        for i in -1000..=1000 {
+            let x = RipplePhase::REACH * i as f64 / 1000.0;
+            let (s, c) = small_sin_cos(x);
+            let (s0, c0) = x.sin_cos();
+            assert!((s - s0).abs() <= 2.0 * f64::EPSILON * s0.abs(), "sin {x}: {s} vs {s0}");
+            assert!((c - c0).abs() <= 2.0 * f64::EPSILON * c0.abs(), "cos {x}: {c} vs {c0}");
+        }
+    }
+
+    /// A rippling belt's speed and its derivatives from the anchored phase agree with
+    /// the direct formula along a run's pattern of times: small steps forward, a step
+    /// back (a refused step), a jump (a new segment), over 200 s of a 7.3 Hz ripple.
+    #[test]
+    fn the_anchored_ripple_is_the_direct_one() {
+        let crate::model::Model::Belt(mut model) = crate::model::paper::preset().model else {
+            panic!("the preset is a belt model")
+        };
+        model.effects.belt_speed_ripple = Some(BeltSpeedRipple { eps: 0.05, f: 7.3, psi: 0.4 });
+        let sys = BeltSystem::new(model.clone(), 0.13);
+        let mut t = 0.0;
+        let mut worst: f64 = 0.0;
+        for i in 0..200_000 {
+            t += match i % 7 {
+                3 => -4e-4,
+                6 if i % 700 == 6 => 0.37,
+                _ => 1e-3,
+            };
+            let (a, b) = (sys.belt(t), model.belt(0.13, t));
+            let om = 2.0 * std::f64::consts::PI * 7.3;
+            let scale = [0.13, 0.13 * 0.05 * om, 0.13 * 0.05 * om * om];
+            for k in 0..3 {
+                let d = [a.0 - b.0, a.1 - b.1, a.2 - b.2][k];
+                worst = worst.max(d.abs() / scale[k]);
+            }
+        }
+        // The direct phase itself rounds at a unit in the last place of omega t (1.8e-12
+        // rad by the end, at 1.1e4 rad): the two agree to a few of those.
+        let ulp = f64::EPSILON * 2.0 * std::f64::consts::PI * 7.3 * t;
+        assert!(worst < 4.0 * ulp, "worst relative difference {worst:e}, ulp {ulp:e}");
     }
 }
