@@ -289,11 +289,13 @@ fn round(
         }
         let data_start = fit::start(&all_observations(signals, rig), base);
         // The scoring fits (of the base and the candidates on the training part) need
-        // their BIC (below) to a hundredth of its margin, no more: a step gaining less
-        // than that of the cost, relatively, N ln(c / c') < 0.01 margin, ends them. (The
-        // selected effect's refit on all data is resolved as identify's is.)
+        // their BIC (below) to a tenth of its margin, no more: a step gaining less than
+        // that, N ln(c / c') < 0.1 margin = 1, ends them. A BIC difference below 2 is
+        // "not worth more than a bare mention" (Kass and Raftery 1995), and the margin
+        // itself is 10. (The selected effect's refit on all data is resolved as
+        // identify's is.)
         let n_train = 2.0 * train.iter().map(|s| s.x.len()).sum::<usize>() as f64;
-        let score_ftol = 0.01 * BIC_MARGIN / n_train;
+        let score_ftol = 0.1 * BIC_MARGIN / n_train;
         let none = Family { rig, effect: None };
         let build0 = |t: &[f64]| none.build(t);
         let scoring = |iters: u64, stop: Option<refine::ThetaStop>| refine::Until {

@@ -27,7 +27,7 @@ use crate::sim::{self, BeltRun, Settings};
 use argmin::core::{Error as ArgminError, Executor, Jacobian, Operator, State};
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 /// One shooting segment: from inside a stick phase to just after the next re-stick.
 #[derive(Clone, Debug)]
@@ -417,7 +417,10 @@ struct Outer<'a> {
     last: Mutex<Option<Evaluated>>,
     /// The last Jacobian and its point: a fit that ends on a step too small to take
     /// ends where it last asked for one, and the uncertainty needs it there again.
-    last_jacobian: Mutex<Option<(DVector<f64>, DMatrix<f64>)>>,
+    last_jacobian: Mutex<Option<(DVector<f64>, Arc<DMatrix<f64>>)>>,
+    /// The Jacobian of the first segments at the start, from the seed: the first
+    /// Jacobian there computes only the other segments' rows.
+    prefix: Option<(DVector<f64>, Arc<DMatrix<f64>>)>,
 }
 
 /// Each segment's initial (x, y, w).
@@ -439,6 +442,10 @@ pub(crate) struct Evaluation {
     nuis: Nuisances,
     residuals: Vec<Vec<f64>>,
     samples: usize,
+    /// The Jacobian of the first segments' residuals here, in the coordinates of the fit
+    /// that ended here, when it had one here: a fit of the same space started from here
+    /// on more segments (a refit on all data) computes only the other rows.
+    jacobian: Option<Arc<DMatrix<f64>>>,
 }
 
 impl Evaluation {
@@ -501,12 +508,12 @@ fn evaluate_model(
         _ => segs.iter().map(|s| s.start).collect(),
     };
     let (nuis, residuals) = solve_all(model, segs, &starts, settings);
-    Evaluation { theta, nuis, residuals, samples: segs.iter().map(|s| s.x.len()).sum() }
+    Evaluation { theta, nuis, residuals, samples: segs.iter().map(|s| s.x.len()).sum(), jacobian: None }
 }
 
 impl Outer<'_> {
     /// The last Jacobian, if it was at `z` (any point: `None`).
-    fn cached_jacobian(&self, z: Option<&DVector<f64>>) -> Option<DMatrix<f64>> {
+    fn cached_jacobian(&self, z: Option<&DVector<f64>>) -> Option<Arc<DMatrix<f64>>> {
         let last = self.last_jacobian.lock().ok()?;
         last.as_ref().filter(|(at, _)| z.is_none_or(|z| at == z)).map(|(_, j)| j.clone())
     }
@@ -549,11 +556,25 @@ impl Jacobian for Outer<'_> {
             *c = opt.clone();
         }
         let k = self.space.free.len();
-        let blocks: Vec<DMatrix<f64>> = self
-            .segs
+        // The rows the seed brought, where they are of this point: the segments they
+        // cover are not differenced again.
+        let known = self.prefix.as_ref().filter(|(at, _)| at == z).map(|(_, j)| j);
+        let mut skip = 0;
+        if let Some(j) = known {
+            let mut rows = 0;
+            while skip < at.len() && rows < j.nrows() {
+                rows += at[skip].len();
+                skip += 1;
+            }
+            if rows != j.nrows() {
+                skip = 0;
+            }
+        }
+        let known = known.filter(|_| skip > 0);
+        let blocks: Vec<DMatrix<f64>> = self.segs[skip..]
             .par_iter()
-            .zip(opt.par_iter())
-            .zip(at.par_iter())
+            .zip(opt[skip..].par_iter())
+            .zip(at[skip..].par_iter())
             .map(|((seg, n), at)| {
                 let jt = forward(
                     k,
@@ -573,15 +594,18 @@ impl Jacobian for Outer<'_> {
                 }
             })
             .collect();
-        let rows: usize = blocks.iter().map(|b| b.nrows()).sum();
+        let mut r0 = known.map_or(0, |j| j.nrows());
+        let rows: usize = r0 + blocks.iter().map(|b| b.nrows()).sum::<usize>();
         let mut j = DMatrix::zeros(rows, k);
-        let mut r0 = 0;
+        if let Some(p) = known {
+            j.view_mut((0, 0), (r0, k)).copy_from(p);
+        }
         for b in blocks {
             j.view_mut((r0, 0), (b.nrows(), k)).copy_from(&b);
             r0 += b.nrows();
         }
         if let Ok(mut last) = self.last_jacobian.lock() {
-            *last = Some((z.clone(), j.clone()));
+            *last = Some((z.clone(), Arc::new(j.clone())));
         }
         Ok(j)
     }
@@ -603,7 +627,7 @@ pub struct OeFit {
     pub capped: bool,
     /// The Jacobian in the transformed free parameters, for the uncertainty (when asked
     /// for, or at hand).
-    pub jacobian: Option<DMatrix<f64>>,
+    pub jacobian: Option<Arc<DMatrix<f64>>>,
     /// The fit's end evaluated, to go on from.
     pub(crate) end: Evaluation,
 }
@@ -653,7 +677,7 @@ pub(crate) fn fit_output_error(
 ) -> Result<OeFit> {
     let samples: usize = segs.iter().map(|s| s.x.len()).sum();
     let z0 = space.z0();
-    let (nuis, last) = match seed {
+    let (nuis, last, prefix) = match seed {
         Some(e) if e.nuis.len() == segs.len() => {
             // It is the fit's first evaluation where it is at the fit's start (to the
             // rounding of the coordinates' round trip); its states start the solves even
@@ -661,10 +685,12 @@ pub(crate) fn fit_output_error(
             let p0 = space.params(&z0);
             let same = e.theta.len() == p0.len()
                 && e.theta.iter().zip(&p0).all(|(a, b)| (a - b).abs() <= 1e-12 * a.abs().max(b.abs()));
+            let rows: usize = e.residuals.iter().map(Vec::len).sum();
+            let prefix = e.jacobian.filter(|j| same && j.nrows() <= rows && j.ncols() == space.free.len());
             let at = same.then(|| Evaluated { z: z0.clone(), nuis: e.nuis.clone(), residuals: e.residuals });
-            (e.nuis, at)
+            (e.nuis, at, prefix.map(|j| (z0.clone(), j)))
         }
-        _ => (segs.iter().map(|s| s.start).collect(), None),
+        _ => (segs.iter().map(|s| s.start).collect(), None, None),
     };
     let outer = Outer {
         space,
@@ -673,6 +699,7 @@ pub(crate) fn fit_output_error(
         nuis: Mutex::new(nuis),
         last: Mutex::new(last),
         last_jacobian: Mutex::new(None),
+        prefix,
     };
     let mut solver =
         LevenbergMarquardt::new().with_ftol(until.ftol).and_then(|s| s.with_atol(OUTER_ATOL)).expect("valid");
@@ -697,9 +724,12 @@ pub(crate) fn fit_output_error(
     // The standard errors from the Jacobian at the end; a fit that does not ask for them
     // exactly takes the last one at hand (one step before the end, a step that gained
     // less than the fit resolves).
-    let jacobian = match outer.cached_jacobian(Some(&z)) {
-        Some(j) => Some(j),
-        None if until.stderr => Some(outer.jacobian(&z).map_err(|e| crate::Error::Usage(e.to_string()))?),
+    let at_end = outer.cached_jacobian(Some(&z));
+    let jacobian = match &at_end {
+        Some(j) => Some(j.clone()),
+        None if until.stderr => {
+            Some(Arc::new(outer.jacobian(&z).map_err(|e| crate::Error::Usage(e.to_string()))?))
+        }
         None => outer.cached_jacobian(None),
     };
     let theta = outer.space.params(&z);
@@ -712,7 +742,13 @@ pub(crate) fn fit_output_error(
             stderr[i] = outer.space.transform[i].slope(theta[i]) * (chi2 * cov[(k, k)]).sqrt();
         }
     }
-    let end = Evaluation { theta: theta.clone(), nuis: at.nuis, residuals: at.residuals, samples };
+    let end = Evaluation {
+        theta: theta.clone(),
+        nuis: at.nuis,
+        residuals: at.residuals,
+        samples,
+        jacobian: at_end,
+    };
     Ok(OeFit {
         theta,
         stderr,
