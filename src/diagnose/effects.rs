@@ -297,88 +297,12 @@ impl Effect for RippleEffect {
         if pts.len() < 50 || !(r.sigma_x > 0.0) || r.duration <= 0.0 || !(r.belt_speed > 0.0) {
             return Signature::none("too little stick", default);
         }
-        let nphase = pts.iter().map(|p| p.2).max().unwrap_or(0) + 1;
-        let f_lo = 2.0 / r.duration;
-        let f_hi = (0.1 / r.dt).min(50.0);
-        let df = 0.25 / r.duration;
-        // One pass per frequency: each point's sine and cosine rotated on from the last
-        // frequency (an angle addition, exact to rounding over the grid), the phase
-        // means removed through the per-phase sums, e.g. sum (s - mean_p s)^2 =
-        // sum s^2 - sum_p S_p^2 / n_p.
-        let mut count = vec![0.0; nphase];
-        let mut dsum = vec![0.0; nphase];
-        for &(_, d, p) in pts {
-            count[p] += 1.0;
-            dsum[p] += d;
-        }
-        let dw = 2.0 * std::f64::consts::PI * df;
-        if !(f_hi >= f_lo) {
+        let Some(Line { power, f, a, b, m }) = strongest_line(pts, r) else {
             return Signature::none(
                 "a recording too short for a line below a tenth of the sampling rate",
                 default,
             );
-        }
-        // The grid f_lo + k df up to f_hi, f_hi itself included when the grid lands on it.
-        let m = ((f_hi - f_lo) / df + 1e-9).floor() as usize + 1;
-        // The grid in a fixed number of blocks (the same result on any number of
-        // threads), each block's rotation started afresh from its first frequency.
-        const BLOCKS: usize = 16;
-        let per = m.div_ceil(BLOCKS);
-        let line = |k0: usize| {
-            let f0 = f_lo + k0 as f64 * df;
-            let mut rot: Vec<(f64, f64, f64, f64)> = pts
-                .iter()
-                .map(|&(t, _, _)| {
-                    let (s, c) = (2.0 * std::f64::consts::PI * f0 * t).sin_cos();
-                    let (sr, cr) = (dw * t).sin_cos();
-                    (s, c, sr, cr)
-                })
-                .collect();
-            let mut sums = vec![(0.0, 0.0); nphase];
-            let mut best = (0.0, f_lo, 0.0, 0.0);
-            for k in k0..(k0 + per).min(m) {
-                let f = f_lo + k as f64 * df;
-                sums.iter_mut().for_each(|v| *v = (0.0, 0.0));
-                let (mut ss, mut cc, mut sc, mut sy, mut cy) = (0.0, 0.0, 0.0, 0.0, 0.0);
-                for (&(_, d, p), &(s, c, _, _)) in pts.iter().zip(&rot) {
-                    sums[p].0 += s;
-                    sums[p].1 += c;
-                    ss += s * s;
-                    cc += c * c;
-                    sc += s * c;
-                    sy += s * d;
-                    cy += c * d;
-                }
-                for (p, &(sp, cp)) in sums.iter().enumerate() {
-                    if count[p] > 0.0 {
-                        ss -= sp * sp / count[p];
-                        cc -= cp * cp / count[p];
-                        sc -= sp * cp / count[p];
-                        sy -= sp * dsum[p] / count[p];
-                        cy -= cp * dsum[p] / count[p];
-                    }
-                }
-                let det = ss * cc - sc * sc;
-                if det > 0.0 {
-                    let a = (cc * sy - sc * cy) / det;
-                    let b = (ss * cy - sc * sy) / det;
-                    let power = (a * sy + b * cy) / (r.sigma_x * r.sigma_x);
-                    if power > best.0 {
-                        best = (power, f, a, b);
-                    }
-                }
-                for v in rot.iter_mut() {
-                    let (s, c, sr, cr) = *v;
-                    *v = (s * cr + c * sr, c * cr - s * sr, sr, cr);
-                }
-            }
-            best
         };
-        let blocks: Vec<_> =
-            (0..m).step_by(per.max(1)).collect::<Vec<_>>().into_par_iter().map(line).collect();
-        // The strongest line, the lowest frequency of equals.
-        let (power, f, a, b) =
-            blocks.into_iter().fold((0.0, f_lo, 0.0, 0.0), |b, c| if c.0 > b.0 { c } else { b });
         // P(max of m chi2_2 > power) = 1 - (1 - exp(-power/2))^m.
         let p_one = (-power / 2.0).exp();
         let p = if p_one * m as f64 > 1e-6 { 1.0 - (1.0 - p_one).powf(m as f64) } else { p_one * m as f64 };
@@ -399,6 +323,121 @@ impl Effect for RippleEffect {
             measured: true,
         }
     }
+}
+
+/// The strongest least-squares sinusoid in the stick residual, over `m` frequencies.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Line {
+    power: f64,
+    f: f64,
+    a: f64,
+    b: f64,
+    m: usize,
+}
+
+/// [`Line`] of a stick residual, each residual's computed once: every model without a
+/// ripple has the same one (the belt is the nominal one), and a round screens two such
+/// bases, the second round a third. The last few are kept.
+fn strongest_line(pts: &[(f64, f64, usize)], r: &Residuals) -> Option<Line> {
+    type Key = (Vec<(f64, f64, usize)>, [f64; 3]);
+    static MEMO: std::sync::Mutex<Vec<(Key, Option<Line>)>> = std::sync::Mutex::new(Vec::new());
+    let scalars = [r.sigma_x, r.duration, r.dt];
+    if let Ok(memo) = MEMO.lock() {
+        if let Some((_, line)) = memo.iter().find(|(k, _)| k.1 == scalars && k.0 == pts) {
+            return *line;
+        }
+    }
+    let line = periodogram_peak(pts, r);
+    if let Ok(mut memo) = MEMO.lock() {
+        if memo.len() >= 4 {
+            memo.remove(0);
+        }
+        memo.push(((pts.to_vec(), scalars), line));
+    }
+    line
+}
+
+/// The periodogram's peak, see [`RippleEffect`].
+fn periodogram_peak(pts: &[(f64, f64, usize)], r: &Residuals) -> Option<Line> {
+    let nphase = pts.iter().map(|p| p.2).max().unwrap_or(0) + 1;
+    let f_lo = 2.0 / r.duration;
+    let f_hi = (0.1 / r.dt).min(50.0);
+    let df = 0.25 / r.duration;
+    // One pass per frequency: each point's sine and cosine rotated on from the last
+    // frequency (an angle addition, exact to rounding over the grid), the phase
+    // means removed through the per-phase sums, e.g. sum (s - mean_p s)^2 =
+    // sum s^2 - sum_p S_p^2 / n_p.
+    let mut count = vec![0.0; nphase];
+    let mut dsum = vec![0.0; nphase];
+    for &(_, d, p) in pts {
+        count[p] += 1.0;
+        dsum[p] += d;
+    }
+    let dw = 2.0 * std::f64::consts::PI * df;
+    if !(f_hi >= f_lo) {
+        return None;
+    }
+    // The grid f_lo + k df up to f_hi, f_hi itself included when the grid lands on it.
+    let m = ((f_hi - f_lo) / df + 1e-9).floor() as usize + 1;
+    // The grid in a fixed number of blocks (the same result on any number of
+    // threads), each block's rotation started afresh from its first frequency.
+    const BLOCKS: usize = 16;
+    let per = m.div_ceil(BLOCKS);
+    let line = |k0: usize| {
+        let f0 = f_lo + k0 as f64 * df;
+        let mut rot: Vec<(f64, f64, f64, f64)> = pts
+            .iter()
+            .map(|&(t, _, _)| {
+                let (s, c) = (2.0 * std::f64::consts::PI * f0 * t).sin_cos();
+                let (sr, cr) = (dw * t).sin_cos();
+                (s, c, sr, cr)
+            })
+            .collect();
+        let mut sums = vec![(0.0, 0.0); nphase];
+        let mut best = (0.0, f_lo, 0.0, 0.0);
+        for k in k0..(k0 + per).min(m) {
+            let f = f_lo + k as f64 * df;
+            sums.iter_mut().for_each(|v| *v = (0.0, 0.0));
+            let (mut ss, mut cc, mut sc, mut sy, mut cy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+            for (&(_, d, p), &(s, c, _, _)) in pts.iter().zip(&rot) {
+                sums[p].0 += s;
+                sums[p].1 += c;
+                ss += s * s;
+                cc += c * c;
+                sc += s * c;
+                sy += s * d;
+                cy += c * d;
+            }
+            for (p, &(sp, cp)) in sums.iter().enumerate() {
+                if count[p] > 0.0 {
+                    ss -= sp * sp / count[p];
+                    cc -= cp * cp / count[p];
+                    sc -= sp * cp / count[p];
+                    sy -= sp * dsum[p] / count[p];
+                    cy -= cp * dsum[p] / count[p];
+                }
+            }
+            let det = ss * cc - sc * sc;
+            if det > 0.0 {
+                let a = (cc * sy - sc * cy) / det;
+                let b = (ss * cy - sc * sy) / det;
+                let power = (a * sy + b * cy) / (r.sigma_x * r.sigma_x);
+                if power > best.0 {
+                    best = (power, f, a, b);
+                }
+            }
+            for v in rot.iter_mut() {
+                let (s, c, sr, cr) = *v;
+                *v = (s * cr + c * sr, c * cr - s * sr, sr, cr);
+            }
+        }
+        best
+    };
+    let blocks: Vec<_> = (0..m).step_by(per.max(1)).collect::<Vec<_>>().into_par_iter().map(line).collect();
+    // The strongest line, the lowest frequency of equals.
+    let (power, f, a, b) =
+        blocks.into_iter().fold((0.0, f_lo, 0.0, 0.0), |b, c| if c.0 > b.0 { c } else { b });
+    Some(Line { power, f, a, b, m })
 }
 
 /// `pivot_friction`: dry friction at the angle body's pivot. Signature: the angle-body

@@ -235,7 +235,7 @@ fn round(
     base: &Params,
     unrefined: &Params,
     free: &[bool; 9],
-    misfit: Option<(f64, usize)>,
+    refined: Option<&refine::Refined>,
     settings: &Settings,
 ) -> Result<(Round, Chosen)> {
     let lib = library();
@@ -250,7 +250,7 @@ fn round(
         sigs.iter().map(|(i, s)| Candidate::screened(lib[*i].name(), s.z, s.detail.clone())).collect();
     // Candidates: signatures above the screen, or, when the base model does not reach
     // the noise floor, every signature measured, whatever its z.
-    let misfit = misfit.is_some_and(|(cost, n)| !at_noise_floor(cost, n));
+    let misfit = refined.is_some_and(|r| !at_noise_floor(r.cost_per_sample, r.samples));
     // The same signatures on the refinement's start, the equation-error fit: a base
     // that may have absorbed an effect differently (or not at all).
     // (Only where candidates are fitted: the second round fits none.)
@@ -316,7 +316,8 @@ fn round(
             )
         };
         let held_out = |theta: &[f64]| refine::segments_cost(&build0(theta), &test, settings);
-        let mut b = fit_base(base, None)?;
+        // (From the refinement's end, where it is at `base`, on the training part.)
+        let mut b = fit_base(base, refined.and_then(|r| r.end.on(&r.segs, &train)))?;
         // BIC of a Gaussian likelihood with the variance fitted too, N ln(ssr / N), less
         // a constant: to first order, at a cost of 1 per sample, the chi-square
         // difference; independent of the noise scale the recording's estimate gives; and
@@ -520,15 +521,16 @@ fn round(
     ))
 }
 
-/// Diagnose an identified base model; `fit` is its output-error cost per sample and the
-/// number of samples scored, when it was refined.
+/// Diagnose an identified base model; `refined`: its refinement, when it was refined
+/// (its cost per sample says whether it is at its noise floor, and its end starts the
+/// base's fit on the training part).
 pub fn diagnose(
     rig: &BeltRig,
     signals: &[Signals],
     base: &Params,
     unrefined: &Params,
     identified: &[bool; 9],
-    fit: Option<(f64, usize)>,
+    refined: Option<&refine::Refined>,
     settings: &Settings,
 ) -> Result<Diagnosis> {
     let lib = library();
@@ -546,7 +548,7 @@ pub fn diagnose(
         let unresolved = [2, 6, 7].contains(&i) && base[i] < threshold;
         identified[i] || (exercised && !unresolved)
     });
-    let (first, chosen) = round(rig, signals, None, base, unrefined, free, fit, settings)?;
+    let (first, chosen) = round(rig, signals, None, base, unrefined, free, refined, settings)?;
     let mut rounds = vec![first];
     let Some((li, at_train, at_test)) = chosen else {
         return Ok(Diagnosis { rounds, selected: None, augmented: None });

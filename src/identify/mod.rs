@@ -318,14 +318,13 @@ pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identi
     let (mut diagnosis, mut augmented_model, mut augmented_validations) = (None, None, Vec::new());
     if opts.diagnose && opts.stage == Stage::OutputError {
         progress("diagnosing the residual");
-        let misfit = refined.as_ref().map(|r| (r.cost_per_sample, r.samples));
         let d = crate::diagnose::diagnose(
             &rig.rig,
             &signals,
             &last.params,
             &start.params,
             &last.identified,
-            misfit,
+            refined.as_ref(),
             &settings,
         )?;
         if let Some(a) = &d.augmented {

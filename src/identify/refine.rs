@@ -63,6 +63,9 @@ pub struct Refined {
     pub cost_per_sample_before: f64,
     pub cost_per_sample: f64,
     pub samples: usize,
+    /// The fit's segments and its end on them, for a fit that starts there.
+    pub(crate) segs: Vec<Segment>,
+    pub(crate) end: Evaluation,
 }
 
 impl Segment {
@@ -417,11 +420,14 @@ struct Outer<'a> {
     last: Mutex<Option<Evaluated>>,
     /// The last Jacobian and its point: a fit that ends on a step too small to take
     /// ends where it last asked for one, and the uncertainty needs it there again.
-    last_jacobian: Mutex<Option<(DVector<f64>, Arc<DMatrix<f64>>)>>,
+    last_jacobian: Mutex<Option<JacobianAt>>,
     /// The Jacobian of the first segments at the start, from the seed: the first
     /// Jacobian there computes only the other segments' rows.
-    prefix: Option<(DVector<f64>, Arc<DMatrix<f64>>)>,
+    prefix: Option<JacobianAt>,
 }
+
+/// A Jacobian and the point it is at.
+type JacobianAt = (DVector<f64>, Arc<DMatrix<f64>>);
 
 /// Each segment's initial (x, y, w).
 type Nuisances = Vec<[f64; 3]>;
@@ -458,6 +464,20 @@ impl Evaluation {
         self.residuals.extend(other.residuals);
         self.samples += other.samples;
         Some(self)
+    }
+    /// The evaluation on `to`, segments of `from` (those it is of): the same model on
+    /// fewer segments, if all of them are there.
+    pub(crate) fn on(&self, from: &[Segment], to: &[Segment]) -> Option<Evaluation> {
+        let at =
+            |s: &Segment| from.iter().position(|f| f.t0 == s.t0 && f.v_b == s.v_b && f.x.len() == s.x.len());
+        let idx: Vec<usize> = to.iter().map(at).collect::<Option<_>>()?;
+        (self.nuis.len() == from.len()).then(|| Evaluation {
+            theta: self.theta.clone(),
+            nuis: idx.iter().map(|&i| self.nuis[i]).collect(),
+            residuals: idx.iter().map(|&i| self.residuals[i].clone()).collect(),
+            samples: to.iter().map(|s| s.x.len()).sum(),
+            jacobian: None,
+        })
     }
     /// Cost per scored sample.
     pub(crate) fn cost_per_sample(&self) -> f64 {
@@ -899,6 +919,8 @@ pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settin
         cost_per_sample_before: cost_before,
         cost_per_sample: oe.cost_per_sample,
         samples,
+        segs,
+        end: oe.end,
     })
 }
 
