@@ -57,15 +57,19 @@ impl Jacobian for LawProblem<'_> {
     }
 }
 
-/// The free parameters of `space` fitted by equation error; the full parameter vector
-/// comes back (the start itself if the fit fails).
-pub fn fit_law(space: &Space, signals: &[Signals], max_iters: u64) -> Vec<f64> {
+/// The free parameters of `space` fitted by equation error: the full parameter vector
+/// and its cost, half the sum of squared friction residuals [N^2] (the start itself and
+/// an infinite cost if the fit fails).
+pub fn fit_law(space: &Space, signals: &[Signals], max_iters: u64) -> (Vec<f64>, f64) {
     let z0 = space.z0();
     let problem = LawProblem { space, signals };
     // A start for the output-error fit needs no more than six digits of the law's cost.
     let solver = LevenbergMarquardt::new().with_ftol(1e-6).expect("valid");
     match Executor::new(problem, solver).configure(|s| s.param(z0.clone()).max_iters(max_iters)).run() {
-        Ok(res) => space.params(res.state.get_best_param().unwrap_or(&z0)),
-        Err(_) => space.theta.clone(),
+        Ok(res) => match res.state.get_best_param() {
+            Some(z) => (space.params(z), res.state.get_best_cost()),
+            None => (space.theta.clone(), f64::INFINITY),
+        },
+        Err(_) => (space.theta.clone(), f64::INFINITY),
     }
 }

@@ -8,7 +8,9 @@
 //!    [`Z_SCREEN`] becomes a candidate. A base model off its noise floor makes every
 //!    signature that could be measured a candidate, the strongest on either the refined
 //!    base or the equation-error one first (each may have absorbed the effect in its own
-//!    way).
+//!    way); those within a factor two of the strongest, which such z-scores do not
+//!    rank, in the order of their law fits' costs ([`law`]: base and effect fitted
+//!    together by equation error, on the same friction residuals for all).
 //! 2. **Scoring.** Each candidate is fitted on top of the base model by output error
 //!    (its parameters and the base's, jointly) on the first two thirds of every
 //!    recording, and scored on the held-out last third. It is selected only if it beats
@@ -267,6 +269,16 @@ fn round(
     let present =
         |k: usize| if misfit { sigs[k].1.measured || sigs_u[k].1.measured } else { strength(k) > Z_SCREEN };
     let mut order: Vec<usize> = (0..sigs.len()).filter(|&k| present(k)).collect();
+    // Whether candidate `k`'s signature is read on the equation-error base: where it is
+    // measured only there, or stronger there.
+    let on_unrefined = |k: usize| {
+        let (zu, zr) = (&sigs_u[k].1, &sigs[k].1);
+        if zu.measured != zr.measured {
+            zu.measured
+        } else {
+            zu.z > zr.z
+        }
+    };
     order.sort_by(|&a, &b| strength(b).total_cmp(&strength(a)));
     if !misfit {
         order.truncate(MAX_FITTED);
@@ -327,6 +339,40 @@ fn round(
         let test_samples: usize = test.iter().map(|s| s.x.len()).sum();
         let mut held_b = held_out(&b.theta);
         let margin = 3.0 * (2.0f64 / (2.0 * test_samples as f64)).sqrt();
+        // The equation-error fit of base and effect `k` together, from the data's own
+        // start (the base's parameters where the candidates move them, the base fit's
+        // elsewhere), and its cost; the signature's start read on the base it is
+        // stronger on.
+        let law_fit = |k: usize, base: &[f64]| {
+            let e = lib[sigs[k].0].as_ref();
+            let fam = Family { rig, effect: Some(e) };
+            let build = |t: &[f64]| fam.build(t);
+            let sig = if on_unrefined(k) { &sigs_u[k].1 } else { &sigs[k].1 };
+            let mut law_base: Params = base[..9].try_into().expect("nine");
+            for i in (0..9).filter(|&i| free[i]) {
+                law_base[i] = data_start[i];
+            }
+            law::fit_law(&space(Some(e), dt, floor, &law_base, free, &sig.start, &build), signals, 100)
+        };
+        // Off the noise floor the z-scores do not rank signatures within a factor two
+        // of the strongest (as at the floor, where a leader stands only with twice the
+        // next one's): those are fitted in the order of their law fits' costs, all on
+        // the same friction residuals. (Their law fits start their output-error fits.
+        // An effect outside the friction law, pivot friction on the angle body, gains
+        // nothing there and comes last of them: later, not left out.)
+        let mut laws: Vec<Option<(Vec<f64>, f64)>> = vec![None; sigs.len()];
+        let laws_base = b.theta.clone();
+        if misfit && !order.is_empty() && strength(order[0]) > 0.0 {
+            let lead = strength(order[0]);
+            let close = order.iter().take_while(|&&k| strength(k) >= 0.5 * lead).count();
+            if close > 1 {
+                for &k in &order[..close] {
+                    laws[k] = Some(law_fit(k, &b.theta));
+                }
+                let cost = |k: usize| laws[k].as_ref().map_or(f64::INFINITY, |l| l.1);
+                order[..close].sort_by(|&a, &c| cost(a).total_cmp(&cost(c)));
+            }
+        }
         for (rank, &k) in order.iter().enumerate() {
             // A leader that passed with a signature at least twice the next one's
             // stands (when the z-scores rank at all): the weaker ones are not fitted.
@@ -346,9 +392,7 @@ fn round(
             // there. `on` is the base the signature is stronger on, `other` the other
             // (a signature measured on one base only is read there): a fit that stalls
             // is tried again from the best start of the base it did not start on.
-            let (zu, zr) = (&sigs_u[k].1, sig);
-            let on_unrefined = if zu.measured != zr.measured { zu.measured } else { zu.z > zr.z };
-            let ((on, sig), (other, sig_other)) = if on_unrefined {
+            let ((on, sig), (other, sig_other)) = if on_unrefined(k) {
                 ((&unrefined[..], &sigs_u[k].1), (&b.theta[..9], sig))
             } else {
                 ((&b.theta[..9], sig), (&unrefined[..], &sigs_u[k].1))
@@ -368,12 +412,10 @@ fn round(
             let on_base = |p: &[f64], sig: &effects::Signature| -> Vec<(refine::Rough, Vec<f64>)> {
                 e.starts(sig).into_iter().map(|st| score(p.iter().cloned().chain(st).collect())).collect()
             };
-            let mut law_base: Params = b.theta[..9].try_into().expect("nine");
-            for i in (0..9).filter(|&i| free[i]) {
-                law_base[i] = data_start[i];
-            }
-            let law_start =
-                law::fit_law(&space(Some(e), dt, floor, &law_base, free, &sig.start, &build), signals, 100);
+            let law_start = match laws[k].take() {
+                Some((theta, _)) if b.theta == laws_base => theta,
+                _ => law_fit(k, &b.theta).0,
+            };
             // An effect parameter at the end of its range.
             let transforms = e.transforms(dt);
             let dead: refine::ThetaStop = std::sync::Arc::new(move |theta: &[f64]| {
