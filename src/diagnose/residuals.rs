@@ -75,7 +75,9 @@ pub fn residuals(model: &BeltModel, signals: &[Signals]) -> Residuals {
 
 /// Only the friction residuals (slip and breakaways), for a fit of the friction law that
 /// evaluates them many times and reads no others (the angle body's second derivative is
-/// the costly part of the rest).
+/// the costly part of the rest). Without frictional memory, whose lag integrates along
+/// every sample, the law is evaluated only at the slip samples kept (its RMSE is over
+/// those).
 pub fn friction_residuals(model: &BeltModel, signals: &[Signals]) -> Residuals {
     compute(model, signals, false)
 }
@@ -101,19 +103,23 @@ fn compute(model: &BeltModel, signals: &[Signals], motion: bool) -> Residuals {
         let t_off = out.duration;
         out.duration += sig.t[n - 1] - sig.t[0];
         let stuck = |i: usize| sig.stuck_from[i].is_some();
+        // The relative velocity's sign and size and the normal force's part from the
+        // angle body at sample i, and the law's force for a branch magnitude there.
+        let slip_at = |i: usize| {
+            let v_rel = sig.v[i] - belt(sig.t[i]);
+            (v_rel.signum(), v_rel.abs(), rig.k3 * sig.y[i] + rig.c2 * sig.w[i])
+        };
+        let force = |sign: f64, magnitude: f64, dn: f64| -sign * (magnitude + mu0 * dn).max(0.0);
         // Walk the recording once: lagged friction and the law, at the distance slid
         // that the reconstruction measured (the one the fits' segments start from).
+        // (Only where the lag needs every sample or every slip sample is scored.)
+        let walk = motion || e.frictional_memory.is_some();
         let mut memory = 0.0;
         let mut last_stick: Option<(usize, usize)> = None;
-        let mut law = vec![f64::NAN; n];
-        let mut sdist = vec![0.0; n];
-        for i in 0..n {
+        let mut law = vec![f64::NAN; if walk { n } else { 0 }];
+        for i in (0..n).filter(|_| walk) {
             let s_dist = sig.s_dist[i];
-            let vb = belt(sig.t[i]);
-            let v_rel = sig.v[i] - vb;
-            let sign = v_rel.signum();
-            let u = v_rel.abs();
-            let dn = rig.k3 * sig.y[i] + rig.c2 * sig.w[i];
+            let (sign, u, dn) = slip_at(i);
             if let Some(from) = sig.stuck_from[i] {
                 last_stick = Some((from, i + 1));
             } else {
@@ -130,13 +136,24 @@ fn compute(model: &BeltModel, signals: &[Signals], motion: bool) -> Residuals {
                     }
                     None => target,
                 };
-                law[i] = -sign * (tl + mu0 * dn).max(0.0);
+                law[i] = force(sign, tl, dn);
             }
-            sdist[i] = s_dist;
         }
+        let law_at = |i: usize| {
+            if walk {
+                law[i]
+            } else {
+                let (sign, u, dn) = slip_at(i);
+                force(sign, model.branch(sign, u) * fade(sig.s_dist[i]), dn)
+            }
+        };
+        let sdist = &sig.s_dist;
         let stride = (sig.info.window + sig.info.guard).max(1);
         for (k, i) in sig.slip_samples().into_iter().enumerate() {
-            let r = sig.f[i] - law[i];
+            if !walk && k % stride != 0 {
+                continue;
+            }
+            let r = sig.f[i] - law_at(i);
             if r.is_finite() {
                 f2 += r * r;
                 nf += 1;
@@ -223,4 +240,34 @@ fn compute(model: &BeltModel, signals: &[Signals], motion: bool) -> Residuals {
     out.friction_rmse = (f2 / nf.max(1) as f64).sqrt();
     out.breakaway_rmse = (b2 / nb.max(1) as f64).sqrt();
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{read_model, Model};
+    use std::path::Path;
+
+    /// The law fit's residuals (the law evaluated at the kept slip samples alone, where no
+    /// lag needs the walk over every sample) are the screen's, sample for sample, with
+    /// and without a lag.
+    #[test]
+    fn the_law_fits_residuals_are_the_screens() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let rig = crate::io::rig::read_rig(&root.join("fixtures/models/si_rig.toml")).unwrap();
+        for name in ["dwell_time", "frictional_memory"] {
+            let rec = root.join(format!("fixtures/models/effect_{name}_noisy.csv"));
+            let signals = crate::identify::load_signals(&[rec], &rig, &mut |_| {}).unwrap();
+            let file = root.join(format!("fixtures/models/effect_{name}.toml"));
+            let Model::Belt(model) = read_model(&file).unwrap().model else { panic!("a belt model") };
+            let (full, law) = (residuals(&model, &signals), friction_residuals(&model, &signals));
+            assert!(full.slip.len() > 100 && full.breakaways.len() > 10, "{name}");
+            assert_eq!(full.slip.len(), law.slip.len(), "{name}");
+            for (a, b) in full.slip.iter().zip(&law.slip) {
+                assert!(a.t == b.t && a.resid == b.resid, "{name} at {}: {} vs {}", a.t, a.resid, b.resid);
+            }
+            let resid = |r: &Residuals| r.breakaways.iter().map(|b| b.resid).collect::<Vec<_>>();
+            assert_eq!(resid(&full), resid(&law), "{name}");
+        }
+    }
 }
