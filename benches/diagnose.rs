@@ -28,7 +28,7 @@ fn main() {
     let mut worst: f64 = 0.0;
     // FRICTIONID_BENCH_ONLY=stribeck,ripple: only the recordings whose names contain one of these.
     let only: Vec<String> = std::env::var("FRICTIONID_BENCH_ONLY")
-        .map(|v| v.split(',').map(str::to_string).collect())
+        .map(|v| v.split(',').filter(|o| !o.is_empty()).map(str::to_string).collect())
         .unwrap_or_default();
     for f in fixtures.into_iter().filter(|f| only.is_empty() || only.iter().any(|o| f.contains(o.as_str()))) {
         let run = |diagnose: bool| {

@@ -57,19 +57,27 @@ impl Jacobian for LawProblem<'_> {
     }
 }
 
-/// The free parameters of `space` fitted by equation error: the full parameter vector
-/// and its cost, half the sum of squared friction residuals [N^2] (the start itself and
-/// an infinite cost if the fit fails).
-pub fn fit_law(space: &Space, signals: &[Signals], max_iters: u64) -> (Vec<f64>, f64) {
+/// An equation-error fit: the full parameter vector, its cost (half the sum of squared
+/// friction residuals [N^2]) and the number of residuals.
+pub struct Law {
+    pub theta: Vec<f64>,
+    pub cost: f64,
+    pub residuals: usize,
+}
+
+/// The free parameters of `space` fitted by equation error (the start itself and an
+/// infinite cost if the fit fails).
+pub fn fit_law(space: &Space, signals: &[Signals], max_iters: u64) -> Law {
     let z0 = space.z0();
+    let residuals = LawProblem { space, signals }.eval(&z0).len();
     let problem = LawProblem { space, signals };
     // A start for the output-error fit needs no more than six digits of the law's cost.
     let solver = LevenbergMarquardt::new().with_ftol(1e-6).expect("valid");
     match Executor::new(problem, solver).configure(|s| s.param(z0.clone()).max_iters(max_iters)).run() {
         Ok(res) => match res.state.get_best_param() {
-            Some(z) => (space.params(z), res.state.get_best_cost()),
-            None => (space.theta.clone(), f64::INFINITY),
+            Some(z) => Law { theta: space.params(z), cost: res.state.get_best_cost(), residuals },
+            None => Law { theta: space.theta.clone(), cost: f64::INFINITY, residuals },
         },
-        Err(_) => (space.theta.clone(), f64::INFINITY),
+        Err(_) => Law { theta: space.theta.clone(), cost: f64::INFINITY, residuals },
     }
 }

@@ -343,34 +343,46 @@ fn round(
         // start (the base's parameters where the candidates move them, the base fit's
         // elsewhere), and its cost; the signature's start read on the base it is
         // stronger on.
-        let law_fit = |k: usize, base: &[f64]| {
-            let e = lib[sigs[k].0].as_ref();
-            let fam = Family { rig, effect: Some(e) };
-            let build = |t: &[f64]| fam.build(t);
-            let sig = if on_unrefined(k) { &sigs_u[k].1 } else { &sigs[k].1 };
+        let law_base = |base: &[f64]| -> Params {
             let mut law_base: Params = base[..9].try_into().expect("nine");
             for i in (0..9).filter(|&i| free[i]) {
                 law_base[i] = data_start[i];
             }
-            law::fit_law(&space(Some(e), dt, floor, &law_base, free, &sig.start, &build), signals, 100)
+            law_base
+        };
+        let law_fit = |k: usize, base: &Params| {
+            let e = lib[sigs[k].0].as_ref();
+            let fam = Family { rig, effect: Some(e) };
+            let build = |t: &[f64]| fam.build(t);
+            let sig = if on_unrefined(k) { &sigs_u[k].1 } else { &sigs[k].1 };
+            law::fit_law(&space(Some(e), dt, floor, base, free, &sig.start, &build), signals, 100)
         };
         // Off the noise floor the z-scores do not rank signatures within a factor two
         // of the strongest (as at the floor, where a leader stands only with twice the
-        // next one's): those are fitted in the order of their law fits' costs, all on
-        // the same friction residuals. (Their law fits start their output-error fits.
-        // An effect outside the friction law, pivot friction on the angle body, gains
-        // nothing there and comes last of them: later, not left out.)
-        let mut laws: Vec<Option<(Vec<f64>, f64)>> = vec![None; sigs.len()];
-        let laws_base = b.theta.clone();
+        // next one's): those are fitted in the order of their law fits' BIC, all on the
+        // same friction residuals, n ln(ssr / n) + p ln n with p the parameters the
+        // effect adds. (Their law fits start their output-error fits. An effect outside
+        // the friction law, pivot friction on the angle body, gains nothing there and
+        // comes last of them: left out only where one before it explains the recording
+        // to the noise floor.)
+        let mut laws: Vec<Option<(law::Law, Params)>> = (0..sigs.len()).map(|_| None).collect();
         if misfit && !order.is_empty() && strength(order[0]) > 0.0 {
             let lead = strength(order[0]);
             let close = order.iter().take_while(|&&k| strength(k) >= 0.5 * lead).count();
             if close > 1 {
+                let at = law_base(&b.theta);
                 for &k in &order[..close] {
-                    laws[k] = Some(law_fit(k, &b.theta));
+                    laws[k] = Some((law_fit(k, &at), at));
                 }
-                let cost = |k: usize| laws[k].as_ref().map_or(f64::INFINITY, |l| l.1);
-                order[..close].sort_by(|&a, &c| cost(a).total_cmp(&cost(c)));
+                let criterion = |k: usize| {
+                    let e = lib[sigs[k].0].as_ref();
+                    let p = e.params().len() as f64 - e.replaces().len() as f64;
+                    laws[k].as_ref().map_or(f64::INFINITY, |(l, _)| {
+                        let n = l.residuals.max(1) as f64;
+                        n * (2.0 * l.cost / n).max(f64::MIN_POSITIVE).ln() + p * n.ln()
+                    })
+                };
+                order[..close].sort_by(|&a, &c| criterion(a).total_cmp(&criterion(c)));
             }
         }
         for (rank, &k) in order.iter().enumerate() {
@@ -412,9 +424,10 @@ fn round(
             let on_base = |p: &[f64], sig: &effects::Signature| -> Vec<(refine::Rough, Vec<f64>)> {
                 e.starts(sig).into_iter().map(|st| score(p.iter().cloned().chain(st).collect())).collect()
             };
+            let at = law_base(&b.theta);
             let law_start = match laws[k].take() {
-                Some((theta, _)) if b.theta == laws_base => theta,
-                _ => law_fit(k, &b.theta).0,
+                Some((l, base)) if base == at => l.theta,
+                _ => law_fit(k, &at).theta,
             };
             // An effect parameter at the end of its range.
             let transforms = e.transforms(dt);
@@ -492,13 +505,18 @@ fn round(
             }
             let extra = e.params().len() as f64 - e.replaces().len() as f64;
             let held_c = at_test.cost_per_sample();
-            let sc = Scored {
+            let mut sc = Scored {
                 criterion: bic(c.ssr) + extra * n_train.ln(),
                 held: held_c,
                 bounded: dead(&c.theta),
                 train: c.end.clone(),
                 test: at_test,
             };
+            // Only one that passes can be selected and refitted from its end (against a
+            // base refitted below, passing only gets harder): the others' Jacobians go.
+            if !passes(&sc, bic(b.ssr), held_b, margin) {
+                sc.train = sc.train.without_jacobian();
+            }
             // A candidate that passes is checked against the base it may have found: its
             // base parameters without the effect. A joint fit can leave the base's valley
             // for a better one that the base alone reaches too (a tiny pivot friction

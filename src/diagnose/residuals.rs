@@ -76,8 +76,8 @@ pub fn residuals(model: &BeltModel, signals: &[Signals]) -> Residuals {
 /// Only the friction residuals (slip and breakaways), for a fit of the friction law that
 /// evaluates them many times and reads no others (the angle body's second derivative is
 /// the costly part of the rest). Without frictional memory, whose lag integrates along
-/// every sample, the law is evaluated only at the slip samples kept (its RMSE is over
-/// those).
+/// every sample, the law is evaluated only at the slip samples kept (and the friction
+/// RMSE is over those; nothing reads it here).
 pub fn friction_residuals(model: &BeltModel, signals: &[Signals]) -> Residuals {
     compute(model, signals, false)
 }
@@ -249,13 +249,14 @@ mod tests {
     use std::path::Path;
 
     /// The law fit's residuals (the law evaluated at the kept slip samples alone, where no
-    /// lag needs the walk over every sample) are the screen's, sample for sample, with
-    /// and without a lag.
+    /// lag needs the walk over every sample) are the screen's, sample for sample: with
+    /// each effect but the lag (which walks in both) on. (A rippling belt's phase comes
+    /// from anchors the two paths set at different samples: equal to rounding.)
     #[test]
     fn the_law_fits_residuals_are_the_screens() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR"));
         let rig = crate::io::rig::read_rig(&root.join("fixtures/models/si_rig.toml")).unwrap();
-        for name in ["dwell_time", "frictional_memory"] {
+        for name in ["stribeck", "dwell_time", "fade", "belt_speed_ripple", "pivot_friction"] {
             let rec = root.join(format!("fixtures/models/effect_{name}_noisy.csv"));
             let signals = crate::identify::load_signals(&[rec], &rig, &mut |_| {}).unwrap();
             let file = root.join(format!("fixtures/models/effect_{name}.toml"));
@@ -264,7 +265,8 @@ mod tests {
             assert!(full.slip.len() > 100 && full.breakaways.len() > 10, "{name}");
             assert_eq!(full.slip.len(), law.slip.len(), "{name}");
             for (a, b) in full.slip.iter().zip(&law.slip) {
-                assert!(a.t == b.t && a.resid == b.resid, "{name} at {}: {} vs {}", a.t, a.resid, b.resid);
+                let close = (a.resid - b.resid).abs() <= 1e-12 * a.resid.abs().max(1.0);
+                assert!(a.t == b.t && close, "{name} at {}: {} vs {}", a.t, a.resid, b.resid);
             }
             let resid = |r: &Residuals| r.breakaways.iter().map(|b| b.resid).collect::<Vec<_>>();
             assert_eq!(resid(&full), resid(&law), "{name}");

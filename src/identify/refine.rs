@@ -32,6 +32,8 @@ use std::sync::{Arc, Mutex};
 /// One shooting segment: from inside a stick phase to just after the next re-stick.
 #[derive(Clone, Debug)]
 pub(crate) struct Segment {
+    /// Which recording (its index) and the sample it starts at.
+    id: (usize, usize),
     /// Where the segment starts, as a fraction of its recording (for held-out splits).
     pub(crate) position: f64,
     t0: f64,
@@ -69,8 +71,8 @@ pub struct Refined {
 }
 
 impl Segment {
-    /// Samples `a..=b` of a recording; the initial state is taken at `a`.
-    fn new(s: &Signals, a: usize, b: usize) -> Segment {
+    /// Samples `a..=b` of recording number `recording`; the initial state is taken at `a`.
+    fn new(s: &Signals, recording: usize, a: usize, b: usize) -> Segment {
         let (xscale, yscale) = (s.x_scale, s.y_scale);
         let start = stuck_state(s, a, b);
         // Time stuck at `a`: from the re-stick the stuck motion dates, else from the
@@ -86,6 +88,7 @@ impl Segment {
         let sx = s.info.sigma_x.max(1e-9 * xscale).max(f64::MIN_POSITIVE);
         let sy = s.info.sigma_y.max(1e-9 * yscale).max(f64::MIN_POSITIVE);
         Segment {
+            id: (recording, a),
             position: a as f64 / s.t.len() as f64,
             t0: s.t[a],
             dt: s.dt,
@@ -105,7 +108,7 @@ impl Segment {
 
 pub(crate) fn segments(signals: &[Signals]) -> Vec<Segment> {
     let mut out = Vec::new();
-    for s in signals {
+    for (k, s) in signals.iter().enumerate() {
         let n = s.t.len();
         for w in s.sticks.windows(2) {
             let ((s0, e0), (s1, e1)) = (w[0], w[1]);
@@ -113,7 +116,7 @@ pub(crate) fn segments(signals: &[Signals]) -> Vec<Segment> {
             let a = s0 + (e0 - s0) / 2;
             let b = (s1 + (e1 - s1) / 4).min(n - 1);
             if b > a + 4 {
-                out.push(Segment::new(s, a, b));
+                out.push(Segment::new(s, k, a, b));
             }
         }
     }
@@ -124,7 +127,7 @@ pub(crate) fn segments(signals: &[Signals]) -> Vec<Segment> {
 /// x and y over samples `a..=b` under `model`: the initial state of a prediction,
 /// estimated from data before the part it predicts.
 pub fn estimate_state(model: &BeltModel, sig: &Signals, a: usize, b: usize, settings: &Settings) -> [f64; 3] {
-    let seg = Segment::new(sig, a, b.max(a + 4).min(sig.t.len() - 1));
+    let seg = Segment::new(sig, 0, a, b.max(a + 4).min(sig.t.len() - 1));
     solve_nuisance(model, &seg, seg.start, settings).0
 }
 
@@ -448,10 +451,18 @@ pub(crate) struct Evaluation {
     nuis: Nuisances,
     residuals: Vec<Vec<f64>>,
     samples: usize,
-    /// The Jacobian of the first segments' residuals here, in the coordinates of the fit
-    /// that ended here, when it had one here: a fit of the same space started from here
-    /// on more segments (a refit on all data) computes only the other rows.
-    jacobian: Option<Arc<DMatrix<f64>>>,
+    /// The Jacobian of the first segments' residuals here, when the fit that ended here
+    /// had one here: a fit of the same coordinates started from here on more segments (a
+    /// refit on all data) computes only the other rows.
+    jacobian: Option<SeedJacobian>,
+}
+
+/// A Jacobian and the coordinates it is in: the free parameters and their transforms.
+#[derive(Clone, Debug)]
+struct SeedJacobian {
+    j: Arc<DMatrix<f64>>,
+    free: Vec<usize>,
+    transform: Vec<Transform>,
 }
 
 impl Evaluation {
@@ -468,8 +479,7 @@ impl Evaluation {
     /// The evaluation on `to`, segments of `from` (those it is of): the same model on
     /// fewer segments, if all of them are there.
     pub(crate) fn on(&self, from: &[Segment], to: &[Segment]) -> Option<Evaluation> {
-        let at =
-            |s: &Segment| from.iter().position(|f| f.t0 == s.t0 && f.v_b == s.v_b && f.x.len() == s.x.len());
+        let at = |s: &Segment| from.iter().position(|f| f.id == s.id && f.x.len() == s.x.len());
         let idx: Vec<usize> = to.iter().map(at).collect::<Option<_>>()?;
         (self.nuis.len() == from.len()).then(|| Evaluation {
             theta: self.theta.clone(),
@@ -478,6 +488,10 @@ impl Evaluation {
             samples: to.iter().map(|s| s.x.len()).sum(),
             jacobian: None,
         })
+    }
+    /// Without its Jacobian (kept only where a refit may start here).
+    pub(crate) fn without_jacobian(self) -> Evaluation {
+        Evaluation { jacobian: None, ..self }
     }
     /// Cost per scored sample.
     pub(crate) fn cost_per_sample(&self) -> f64 {
@@ -704,9 +718,15 @@ pub(crate) fn fit_output_error(
             // where `space` moved the start.
             let p0 = space.params(&z0);
             let same = e.theta.len() == p0.len()
-                && e.theta.iter().zip(&p0).all(|(a, b)| (a - b).abs() <= 1e-12 * a.abs().max(b.abs()));
+                && e.theta.iter().zip(&p0).all(|(a, b)| (a - b).abs() <= 1e-12 * a.abs().max(b.abs()))
+                && e.residuals.iter().zip(segs).all(|(r, s)| r.len() == 2 * s.x.len());
+            // Its Jacobian rows where they are in this fit's coordinates.
             let rows: usize = e.residuals.iter().map(Vec::len).sum();
-            let prefix = e.jacobian.filter(|j| same && j.nrows() <= rows && j.ncols() == space.free.len());
+            let prefix = e
+                .jacobian
+                .filter(|sj| same && sj.free == space.free && sj.transform == space.transform)
+                .map(|sj| sj.j)
+                .filter(|j| j.nrows() <= rows && j.ncols() == space.free.len());
             let at = same.then(|| Evaluated { z: z0.clone(), nuis: e.nuis.clone(), residuals: e.residuals });
             (e.nuis, at, prefix.map(|j| (z0.clone(), j)))
         }
@@ -744,14 +764,11 @@ pub(crate) fn fit_output_error(
     // The standard errors from the Jacobian at the end; a fit that does not ask for them
     // exactly takes the last one at hand (one step before the end, a step that gained
     // less than the fit resolves).
-    let at_end = outer.cached_jacobian(Some(&z));
-    let jacobian = match &at_end {
-        Some(j) => Some(j.clone()),
-        None if until.stderr => {
-            Some(Arc::new(outer.jacobian(&z).map_err(|e| crate::Error::Usage(e.to_string()))?))
-        }
-        None => outer.cached_jacobian(None),
-    };
+    let mut at_end = outer.cached_jacobian(Some(&z));
+    if at_end.is_none() && until.stderr {
+        at_end = Some(Arc::new(outer.jacobian(&z).map_err(|e| crate::Error::Usage(e.to_string()))?));
+    }
+    let jacobian = at_end.clone().or_else(|| outer.cached_jacobian(None));
     let theta = outer.space.params(&z);
     let n_par = outer.space.free.len() + 3 * segs.len();
     let ssr = r.norm_squared();
@@ -767,7 +784,11 @@ pub(crate) fn fit_output_error(
         nuis: at.nuis,
         residuals: at.residuals,
         samples,
-        jacobian: at_end,
+        jacobian: at_end.map(|j| SeedJacobian {
+            j,
+            free: outer.space.free.clone(),
+            transform: outer.space.transform.clone(),
+        }),
     };
     Ok(OeFit {
         theta,
@@ -920,7 +941,8 @@ pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settin
         cost_per_sample: oe.cost_per_sample,
         samples,
         segs,
-        end: oe.end,
+        // (Its Jacobian is in the refinement's coordinates, which no later fit shares.)
+        end: oe.end.without_jacobian(),
     })
 }
 

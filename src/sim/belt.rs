@@ -98,9 +98,13 @@ pub struct BeltSystem {
 /// anchor moves to `t`. A simulation asks at the stages and the event tests of each
 /// step, all within a step of one another, and a sine and cosine each time was a
 /// third of its cost. The result is as accurate as the direct one (the offset's
-/// rounding is that of a number below REACH, not of the whole phase).
+/// rounding is that of a number below REACH, not of the whole phase). (A `Cell`: a
+/// `BeltSystem` serves one run, on one thread.)
 #[derive(Clone, Debug)]
-struct RipplePhase(std::cell::Cell<(f64, f64, f64)>);
+struct RipplePhase(std::cell::Cell<Anchor>);
+
+/// The anchor time, the sine and cosine there, and the omega and psi they are of.
+type Anchor = (f64, f64, f64, f64, f64);
 
 impl RipplePhase {
     /// The largest offset [rad] taken from the anchor: the series below (to x^13 and
@@ -108,18 +112,18 @@ impl RipplePhase {
     const REACH: f64 = 0.25;
 
     fn new() -> Self {
-        RipplePhase(std::cell::Cell::new((f64::NAN, 0.0, 0.0)))
+        RipplePhase(std::cell::Cell::new((f64::NAN, 0.0, 0.0, f64::NAN, f64::NAN)))
     }
 
     fn sin_cos(&self, omega: f64, psi: f64, t: f64) -> (f64, f64) {
-        let (ta, sa, ca) = self.0.get();
+        let (ta, sa, ca, om, ps) = self.0.get();
         let x = omega * (t - ta);
-        if x.abs() <= Self::REACH {
+        if x.abs() <= Self::REACH && om == omega && ps == psi {
             let (sx, cx) = small_sin_cos(x);
             (sa * cx + ca * sx, ca * cx - sa * sx)
         } else {
             let (s, c) = (omega * t + psi).sin_cos();
-            self.0.set((t, s, c));
+            self.0.set((t, s, c, omega, psi));
             (s, c)
         }
     }
@@ -144,7 +148,8 @@ fn small_sin_cos(x: f64) -> (f64, f64) {
         -1.0 / 87178291200.0,
     ];
     let y = x * x;
-    let (y2, y4) = (y * y, y * y * y * y);
+    let y2 = y * y;
+    let y4 = y2 * y2;
     let s = (S[0] + S[1] * y) + y2 * (S[2] + S[3] * y) + y4 * ((S[4] + S[5] * y) + y2 * S[6]);
     let c = (C[0] + C[1] * y) + y2 * (C[2] + C[3] * y) + y4 * ((C[4] + C[5] * y) + y2 * (C[6] + C[7] * y));
     (x * s, c)
@@ -576,7 +581,8 @@ mod tests {
 
     /// A rippling belt's speed and its derivatives from the anchored phase agree with
     /// the direct formula along a run's pattern of times: small steps forward, a step
-    /// back (a refused step), a jump (a new segment), over 200 s of a 7.3 Hz ripple.
+    /// back (a refused step), a jump (a new segment), over some 265 s of a 7.3 Hz
+    /// ripple; and a ripple changed after the run began is followed.
     #[test]
     fn the_anchored_ripple_is_the_direct_one() {
         let crate::model::Model::Belt(mut model) = crate::model::paper::preset().model else {
@@ -601,8 +607,14 @@ mod tests {
             }
         }
         // The direct phase itself rounds at a unit in the last place of omega t (1.8e-12
-        // rad by the end, at 1.1e4 rad): the two agree to a few of those.
+        // rad by the end, at 1.2e4 rad): the two agree to a few of those.
         let ulp = f64::EPSILON * 2.0 * std::f64::consts::PI * 7.3 * t;
         assert!(worst < 4.0 * ulp, "worst relative difference {worst:e}, ulp {ulp:e}");
+        let mut sys = sys;
+        sys.model.effects.belt_speed_ripple = Some(BeltSpeedRipple { eps: 0.05, f: 2.0, psi: 0.4 });
+        let mut other = model;
+        other.effects.belt_speed_ripple = sys.model.effects.belt_speed_ripple.clone();
+        let (a, b) = (sys.belt(t + 1e-3).0, other.belt(0.13, t + 1e-3).0);
+        assert!((a - b).abs() < 1e-12, "after the change: {a} vs {b}");
     }
 }
