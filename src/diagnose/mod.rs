@@ -9,7 +9,7 @@
 //!    signature that could be measured a candidate, the strongest on either the refined
 //!    base or the equation-error one first (each may have absorbed the effect in its own
 //!    way); those within a factor two of the strongest, which such z-scores do not
-//!    rank, in the order of their law fits' costs ([`law`]: base and effect fitted
+//!    rank, in the order of their law fits' BIC ([`law`]: base and effect fitted
 //!    together by equation error, on the same friction residuals for all).
 //! 2. **Scoring.** Each candidate is fitted on top of the base model by output error
 //!    (its parameters and the base's, jointly) on the first two thirds of every
