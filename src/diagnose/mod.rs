@@ -185,6 +185,11 @@ pub fn screen(
     (sigs, res)
 }
 
+/// The parameters an effect adds to the base model (less those it replaces).
+fn added(e: &dyn Effect) -> f64 {
+    e.params().len() as f64 - e.replaces().len() as f64
+}
+
 /// The lowest of the recordings' stick thresholds [m/s].
 fn stick_threshold(signals: &[Signals]) -> f64 {
     signals.iter().map(|s| s.info.stick_threshold).fold(f64::INFINITY, f64::min)
@@ -375,8 +380,7 @@ fn round(
                     laws[k] = Some((law_fit(k, &at), at));
                 }
                 let criterion = |k: usize| {
-                    let e = lib[sigs[k].0].as_ref();
-                    let p = e.params().len() as f64 - e.replaces().len() as f64;
+                    let p = added(lib[sigs[k].0].as_ref());
                     laws[k].as_ref().map_or(f64::INFINITY, |(l, _)| {
                         let n = l.residuals.max(1) as f64;
                         n * (2.0 * l.cost / n).max(f64::MIN_POSITIVE).ln() + p * n.ln()
@@ -503,7 +507,7 @@ fn round(
                     at_test = on_test(&c);
                 }
             }
-            let extra = e.params().len() as f64 - e.replaces().len() as f64;
+            let extra = added(e);
             let held_c = at_test.cost_per_sample();
             let mut sc = Scored {
                 criterion: bic(c.ssr) + extra * n_train.ln(),
