@@ -427,6 +427,8 @@ struct Outer<'a> {
     /// The Jacobian of the first segments at the start, from the seed: the first
     /// Jacobian there computes only the other segments' rows.
     prefix: Option<JacobianAt>,
+    /// How many rows the seed's Jacobian gave.
+    reused: std::sync::atomic::AtomicUsize,
 }
 
 /// A Jacobian and the point it is at.
@@ -605,6 +607,9 @@ impl Jacobian for Outer<'_> {
             }
         }
         let known = known.filter(|_| skip > 0);
+        if let Some(j) = known {
+            self.reused.fetch_add(j.nrows(), std::sync::atomic::Ordering::Relaxed);
+        }
         let blocks: Vec<DMatrix<f64>> = self.segs[skip..]
             .par_iter()
             .zip(opt[skip..].par_iter())
@@ -664,6 +669,8 @@ pub struct OeFit {
     pub jacobian: Option<Arc<DMatrix<f64>>>,
     /// The fit's end evaluated, to go on from.
     pub(crate) end: Evaluation,
+    /// Jacobian rows taken from the seed rather than differenced.
+    pub reused_rows: usize,
 }
 
 /// A test of the full parameter vector after each accepted step of a fit: true ends it.
@@ -740,6 +747,7 @@ pub(crate) fn fit_output_error(
         last: Mutex::new(last),
         last_jacobian: Mutex::new(None),
         prefix,
+        reused: std::sync::atomic::AtomicUsize::new(0),
     };
     let mut solver =
         LevenbergMarquardt::new().with_ftol(until.ftol).and_then(|s| s.with_atol(OUTER_ATOL)).expect("valid");
@@ -801,6 +809,7 @@ pub(crate) fn fit_output_error(
         iterations,
         capped,
         jacobian,
+        reused_rows: outer.reused.load(std::sync::atomic::Ordering::Relaxed),
     })
 }
 
@@ -952,6 +961,55 @@ mod tests {
 
     /// Forward differences of (sin x, x^3) at the simulator's step against the analytic
     /// derivatives: the error is of the order of the step.
+    /// A refit on more segments seeded with a fit's end on the first ones (its Jacobian
+    /// there) differences only the new segments' rows at its start, and ends where the
+    /// same refit seeded without those rows does.
+    #[test]
+    fn a_seeded_jacobian_prefix_gives_the_same_refit() {
+        use crate::model::{read_model, Model};
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let rig = crate::io::rig::read_rig(&root.join("fixtures/models/si_rig.toml")).unwrap();
+        let rec = root.join("fixtures/models/si_pos_noisy.csv");
+        let signals = crate::identify::load_signals(&[rec], &rig, &mut |_| {}).unwrap();
+        let Model::Belt(m) = read_model(&root.join("fixtures/models/si_pos.toml")).unwrap().model else {
+            panic!("a belt model")
+        };
+        let (tp, tm) = (&m.friction.t_plus, &m.friction.t_minus);
+        let truth = [tp.ts_p, tp.tmin_p, tp.vmax_p, tm.tinf_n, tm.a1, tm.a2, tm.t1, tm.t2, m.friction.mu0];
+        // (si_pos slips with v_rel < 0: T- and mu0 are what it holds.)
+        let mut start = truth;
+        start[3] *= 1.03;
+        start[8] *= 0.98;
+        let build = |p: &[f64]| crate::identify::belt_model(&rig.rig, p.try_into().expect("nine"));
+        let space = |theta: Vec<f64>| Space {
+            theta,
+            free: vec![3, 4, 8],
+            transform: vec![Transform::Log; 9],
+            build: &build,
+        };
+        let settings = crate::identify::sim_settings();
+        let (segs, _) = fittable_segments(&signals, &[true; 9]);
+        let (first, rest) = segs.split_at(2 * segs.len() / 3);
+        let a =
+            fit_output_error(first, space(start.to_vec()), &settings, &Until::converged(20), None).unwrap();
+        let rows = a.end.jacobian.as_ref().map_or(0, |sj| sj.j.nrows());
+        assert_eq!(rows, 2 * first.iter().map(|s| s.x.len()).sum::<usize>());
+        let at_rest = evaluate(&build, a.theta.clone(), rest, &settings, None);
+        let seeded = a.end.clone().joined(at_rest.clone());
+        let bare = a.end.clone().without_jacobian().joined(at_rest);
+        let refit = |seed| {
+            fit_output_error(&segs, space(a.theta.clone()), &settings, &Until::converged(20), seed).unwrap()
+        };
+        let (with, without) = (refit(seeded), refit(bare));
+        assert!((a.theta[8] / truth[8] - 1.0).abs() < 0.01, "mu0 {}", a.theta[8]);
+        assert_eq!((with.reused_rows, without.reused_rows), (rows, 0));
+        assert_eq!(with.iterations, without.iterations);
+        for (p, q) in with.theta.iter().zip(&without.theta) {
+            assert!((p - q).abs() <= 1e-9 * q.abs(), "{p} vs {q}");
+        }
+        assert!((with.ssr / without.ssr - 1.0).abs() < 1e-9, "{} vs {}", with.ssr, without.ssr);
+    }
+
     #[test]
     fn forward_differences_match_the_derivative() {
         let h = fd_step(&crate::identify::sim_settings());
