@@ -69,15 +69,15 @@ pub struct Law {
 /// infinite cost if the fit fails).
 pub fn fit_law(space: &Space, signals: &[Signals], max_iters: u64) -> Law {
     let z0 = space.z0();
-    let residuals = LawProblem { space, signals }.eval(&z0).len();
     let problem = LawProblem { space, signals };
     // A start for the output-error fit needs no more than six digits of the law's cost.
     let solver = LevenbergMarquardt::new().with_ftol(1e-6).expect("valid");
-    match Executor::new(problem, solver).configure(|s| s.param(z0.clone()).max_iters(max_iters)).run() {
-        Ok(res) => match res.state.get_best_param() {
-            Some(z) => Law { theta: space.params(z), cost: res.state.get_best_cost(), residuals },
-            None => Law { theta: space.theta.clone(), cost: f64::INFINITY, residuals },
-        },
-        Err(_) => Law { theta: space.theta.clone(), cost: f64::INFINITY, residuals },
-    }
+    let run = Executor::new(problem, solver).configure(|s| s.param(z0.clone()).max_iters(max_iters)).run();
+    // (The residuals' count from the fit's own, which every evaluation has alike.)
+    let fitted = run.ok().and_then(|res| {
+        let residuals = res.state.get_residuals()?.len();
+        let z = res.state.get_best_param()?;
+        Some(Law { theta: space.params(z), cost: res.state.get_best_cost(), residuals })
+    });
+    fitted.unwrap_or_else(|| Law { theta: space.theta.clone(), cost: f64::INFINITY, residuals: 0 })
 }
