@@ -70,6 +70,15 @@ pub struct Refined {
     pub(crate) end: Evaluation,
 }
 
+impl Refined {
+    /// Cost per scored sample of any `model` on the refinement's own segments, each
+    /// segment's state solved for it: the fitted model's is `cost_per_sample`, so another
+    /// model (the truth that made a synthetic recording) is judged on the same footing.
+    pub fn cost_of(&self, model: &BeltModel, settings: &Settings) -> f64 {
+        segments_cost(model, &self.segs, settings)
+    }
+}
+
 impl Segment {
     /// Samples `a..=b` of recording number `recording`; the initial state is taken at `a`.
     fn new(s: &Signals, recording: usize, a: usize, b: usize) -> Segment {
