@@ -18,7 +18,7 @@ fn run(rec: &str) -> Identified {
 }
 
 /// The effect selected, its fitted values against the truth (within 10 %), and the
-/// short-horizon error and friction residual lower after than before.
+/// short-horizon error and the output-error cost lower after than before.
 fn check(rec: &str, effect: &str, truth: &[(&str, f64)]) {
     let id = run(rec);
     let d = id.diagnosis.as_ref().unwrap();
@@ -41,8 +41,11 @@ fn check(rec: &str, effect: &str, truth: &[(&str, f64)]) {
     };
     let (before, after) = (mean(&id.validations), mean(&id.augmented_validations));
     assert!(after < before, "NRMSE x {before} before, {after} after");
-    let (rb, ra) = (d.rounds[0].friction_rmse, d.rounds[1].friction_rmse);
-    assert!(ra < rb, "friction RMSE {rb} before, {ra} after");
+    // The output-error cost, what the fits minimise; the friction residual is read off
+    // the reconstructed force, whose filters smear a dwell drop, so the true model need
+    // not lower it.
+    let (cb, ca) = (id.refined.as_ref().unwrap().cost_per_sample, a.fit.cost_per_sample);
+    assert!(ca < cb, "output-error cost per sample {cb} before, {ca} after");
 }
 
 #[test]

@@ -34,7 +34,7 @@ pub mod stats;
 
 use crate::error::Result;
 use crate::identify::fit::{self, Params};
-use crate::identify::refine::{self, OeFit, Space, Transform};
+use crate::identify::refine::{self, OeFit, Space};
 use crate::identify::{all_observations, belt_model, reconstruct::Signals};
 use crate::model::{BeltModel, BeltRig};
 use crate::sim::Settings;
@@ -132,11 +132,8 @@ impl Family<'_> {
     }
 }
 
-/// The candidate fits' parameter space. Its free velocity constants (vmax_p, t1, t2) stay
-/// above `floor`, the recordings' stick threshold, and start at least at twice it: below
-/// it no slip sample sees the shape they give their branch, and a branch that falls
-/// over 1e-13 m/s makes every simulation stiff (seconds a cycle) for nothing.
-#[allow(clippy::too_many_arguments)]
+/// The candidate fits' parameter space: the base's ([`refine::base_space`]) less what
+/// the effect replaces, with the effect's parameters on top.
 fn space<'a>(
     effect: Option<&dyn Effect>,
     dt: f64,
@@ -147,25 +144,16 @@ fn space<'a>(
     build: &'a (dyn Fn(&[f64]) -> BeltModel + Sync),
 ) -> Space<'a> {
     let replaced: &[usize] = effect.map_or(&[], |e| e.replaces());
-    let mut theta = base.to_vec();
-    theta.extend_from_slice(start);
-    let mut transform = vec![Transform::Log; 9];
-    let mut free: Vec<usize> = (0..9).filter(|&i| identified[i] && !replaced.contains(&i)).collect();
-    for i in [2, 6, 7] {
-        transform[i] = Transform::Above(floor);
-        // A held one is raised only as far as the slip samples cannot tell (vmax_p to the
-        // threshold, an exponential's constant to a tenth of it, e^-10 at the threshold).
-        let held = if i == 2 { floor } else { 0.1 * floor };
-        theta[i] = theta[i].max(if free.contains(&i) { 2.0 * floor } else { held });
-    }
-    free.sort_unstable();
+    let free: Vec<usize> = (0..9).filter(|&i| identified[i] && !replaced.contains(&i)).collect();
+    let mut space = refine::base_space(base, free, floor, build);
+    space.theta.extend_from_slice(start);
     if let Some(e) = effect {
         for (k, t) in e.transforms(dt).into_iter().enumerate() {
-            transform.push(t);
-            free.push(9 + k);
+            space.transform.push(t);
+            space.free.push(9 + k);
         }
     }
-    Space { theta, free, transform, build }
+    space
 }
 
 /// Screen a model's residuals for every effect not already in it.
@@ -188,17 +176,6 @@ pub fn screen(
 /// The parameters an effect adds to the base model (less those it replaces).
 fn added(e: &dyn Effect) -> f64 {
     e.params().len() as f64 - e.replaces().len() as f64
-}
-
-/// The lowest of the recordings' stick thresholds [m/s].
-fn stick_threshold(signals: &[Signals]) -> f64 {
-    signals.iter().map(|s| s.info.stick_threshold).fold(f64::INFINITY, f64::min)
-}
-
-/// Whether an output-error cost per sample over `samples` samples is at the noise
-/// floor: above 1 by at most five standard deviations of that cost, sqrt(2 / N).
-fn at_noise_floor(cost: f64, samples: usize) -> bool {
-    cost <= 1.0 + 5.0 * (2.0 / samples as f64).sqrt()
 }
 
 /// The effect a round selects (its index in the library), its fit's end on the training
@@ -247,7 +224,7 @@ fn round(
 ) -> Result<(Round, Chosen)> {
     let lib = library();
     let dt = signals[0].dt;
-    let floor = stick_threshold(signals);
+    let floor = refine::stick_threshold(signals);
     let mut model = belt_model(rig, base);
     if let Some((e, v)) = base_effect {
         e.apply(&mut model, v);
@@ -257,7 +234,7 @@ fn round(
         sigs.iter().map(|(i, s)| Candidate::screened(lib[*i].name(), s.z, s.detail.clone())).collect();
     // Candidates: signatures above the screen, or, when the base model does not reach
     // the noise floor, every signature measured, whatever its z.
-    let misfit = refined.is_some_and(|r| !at_noise_floor(r.cost_per_sample, r.samples));
+    let misfit = refined.is_some_and(|r| !refine::at_noise_floor(r.cost_per_sample, r.samples));
     // The same signatures on the refinement's start, the equation-error fit: a base
     // that may have absorbed an effect differently (or not at all).
     // (Only where candidates are fitted: the second round fits none.)
@@ -497,8 +474,8 @@ fn round(
             // noise it is fitted on until it stops improving: a leader left short of its
             // optimum would be scored, and refitted, from the wrong place, and only one
             // at the noise floor ends the search (below).
-            if !at_noise_floor(c.cost_per_sample, c.samples)
-                && !at_noise_floor(at_test.cost_per_sample(), test_samples)
+            if !refine::at_noise_floor(c.cost_per_sample, c.samples)
+                && !refine::at_noise_floor(at_test.cost_per_sample(), test_samples)
                 && c.cost_per_sample - 1.0 < 0.5 * (b.cost_per_sample - 1.0)
             {
                 let more = fit_from(c.end.clone(), 40)?;
@@ -551,7 +528,8 @@ fn round(
             // to the noise leaves no other one anything to explain: the rest are not
             // fitted.
             let ends = passes(&sc, bic(b.ssr), held_b, margin)
-                && (at_noise_floor(c.cost_per_sample, c.samples) || at_noise_floor(held_c, test_samples));
+                && (refine::at_noise_floor(c.cost_per_sample, c.samples)
+                    || refine::at_noise_floor(held_c, test_samples));
             scored[k] = Some(sc);
             if ends {
                 break;
@@ -606,7 +584,7 @@ pub fn diagnose(
     // as stuck, no slip sample can move it, and it is held (raised only as far as the
     // slip samples cannot tell, see `space`).
     let [pos, neg] = refine::branch_support(signals, identified);
-    let threshold = stick_threshold(signals);
+    let threshold = refine::stick_threshold(signals);
     let free: &[bool; 9] = &std::array::from_fn(|i| {
         let exercised = i == 8 || (i < 3 && pos) || ((3..8).contains(&i) && neg);
         let unresolved = [2, 6, 7].contains(&i) && base[i] < threshold;
@@ -648,6 +626,7 @@ pub fn diagnose(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::identify::refine::Transform;
     use crate::model::{read_model, Model};
     use std::path::Path;
 
@@ -681,7 +660,7 @@ mod tests {
             let (segs, _) = refine::fittable_segments(&signals, &[true; 9]);
             let samples = segs.iter().map(|s| s.x.len()).sum();
             let cost = refine::segments_cost(&truth, &segs, &settings);
-            assert!(at_noise_floor(cost, samples), "{}: {cost} per sample", e.name());
+            assert!(refine::at_noise_floor(cost, samples), "{}: {cost} per sample", e.name());
         }
     }
 
@@ -725,7 +704,7 @@ mod tests {
             .unwrap()
         };
         let fit = fit_within(60);
-        assert!(at_noise_floor(fit.cost_per_sample, fit.samples), "cost {}", fit.cost_per_sample);
+        assert!(refine::at_noise_floor(fit.cost_per_sample, fit.samples), "cost {}", fit.cost_per_sample);
         assert!(!fit.capped, "{} iterations", fit.iterations);
         // One iteration is not enough from there: the fit says it stopped at its cap.
         let short = fit_within(1);

@@ -220,16 +220,78 @@ pub fn fit(obs: &[Obs], prior: &Params) -> Result<Fit, String> {
     let chi2 = r.norm_squared() / dof;
     let rmse =
         (obs.iter().map(|o| (o.f - predict(&params, o)).powi(2)).sum::<f64>() / obs.len() as f64).sqrt();
-    let (stderr, identified) = uncertainty(&j, chi2, &free, &params, &mut warnings);
+    // The filters correlate the force over a slip phase: phases are the clusters.
+    let clusters: Vec<usize> = obs.iter().map(|o| o.phase).collect();
+    let spread = Spread { residuals: r.as_slice(), clusters: &clusters, resolution: 0.0, strict: false };
+    let (stderr, identified) = uncertainty(&j, chi2, &spread, &free, &params, &mut warnings);
     Ok(Fit { params, stderr, identified, warnings, rmse, chi2, iterations, n_obs: obs.len() })
 }
 
+/// What the residuals of a fit say about its spread beyond the Jacobian: the residuals
+/// themselves, the cluster of each (a slip phase, a cycle), and the smallest relative
+/// standard error the model's evaluation resolves (a few times the simulator's tolerance;
+/// 0 for a closed form).
+/// `strict` for the numbers a user reads: a constant the data do not tell apart from
+/// another (t1 and t2 acting as one) then loses its standard error instead of keeping
+/// it with a warning (a start for a later fit keeps it, so that fit still frees it).
+pub struct Spread<'a> {
+    pub residuals: &'a [f64],
+    pub clusters: &'a [usize],
+    pub resolution: f64,
+    pub strict: bool,
+}
+
+/// The covariance of a least-squares fit in its fitted coordinates, from the Jacobian `j`
+/// of its scaled residuals: the classical `chi2 (J'J)^-1`, widened parameter by parameter
+/// to the cluster-robust sandwich `(J'J)^-1 (G/(G-1) sum_c g_c g_c') (J'J)^-1`, `g_c`
+/// the score `J_c' r_c` of cluster c, where that is wider (D C D with D the widening, so
+/// the correlations stay the classical ones). The classical form takes the residuals as
+/// independent; within a cycle they are not where the model misses something (or the
+/// filters smear the force), and the sandwich counts each cluster as one observation
+/// of the score (Liang and Zeger, Biometrika 73 (1986) 13-22; Cameron and Miller,
+/// J. Human Resources 50 (2015) 317-372). `None` when J'J is singular.
+pub fn covariance(j: &DMatrix<f64>, chi2: f64, spread: &Spread) -> Option<DMatrix<f64>> {
+    let inv = j.tr_mul(j).try_inverse()?;
+    let k = j.ncols();
+    let mut scores: std::collections::BTreeMap<usize, DVector<f64>> = std::collections::BTreeMap::new();
+    if spread.residuals.len() == j.nrows() && spread.clusters.len() == j.nrows() {
+        for (row, (&r, &c)) in spread.residuals.iter().zip(spread.clusters).enumerate() {
+            let g = scores.entry(c).or_insert_with(|| DVector::zeros(k));
+            for col in 0..k {
+                g[col] += j[(row, col)] * r;
+            }
+        }
+    }
+    let mut cov = &inv * chi2;
+    let groups = scores.len();
+    if groups >= 2 {
+        let mut b = DMatrix::zeros(k, k);
+        for g in scores.values() {
+            b += g * g.transpose();
+        }
+        let robust = &inv * (b * (groups as f64 / (groups as f64 - 1.0))) * &inv;
+        let widen: Vec<f64> = (0..k)
+            .map(|i| (robust[(i, i)] / cov[(i, i)]).max(1.0).sqrt())
+            .map(|w| if w.is_finite() { w } else { 1.0 })
+            .collect();
+        for a in 0..k {
+            for b in 0..k {
+                cov[(a, b)] *= widen[a] * widen[b];
+            }
+        }
+    }
+    Some(cov)
+}
+
 /// Standard errors from the Jacobian `j` of the scaled residuals in the logarithms of
-/// the `free` parameters (`cov = chi2 (J'J)^-1`), and warnings for what the data cannot
-/// tell: a large relative error, or t1 and t2 that the data do not separate.
+/// the `free` parameters ([`covariance`]), and warnings for what the data cannot tell:
+/// a large relative error, a relative error below what the simulation resolves (a
+/// derivative across a kink or a switching, not a determination), or t1 and t2 that the
+/// data do not separate.
 pub fn uncertainty(
     j: &DMatrix<f64>,
     chi2: f64,
+    spread: &Spread,
     free: &[usize],
     params: &Params,
     warnings: &mut Vec<String>,
@@ -247,14 +309,21 @@ pub fn uncertainty(
     }
     let free: Vec<usize> = live.iter().map(|&k| free[k]).collect();
     let j = j.select_columns(&live);
-    let Some(cov) = j.tr_mul(&j).try_inverse() else {
+    let Some(cov) = covariance(&j, chi2, spread) else {
         warnings.push("the Jacobian is singular: no standard errors (parameters not identifiable)".into());
         return (stderr, identified);
     };
     for (k, &i) in free.iter().enumerate() {
-        let se_z = (chi2 * cov[(k, k)]).sqrt();
-        stderr[i] = params[i] * se_z;
+        let se_z = cov[(k, k)].sqrt();
         identified[i] = se_z.is_finite();
+        if se_z < spread.resolution {
+            warnings.push(format!(
+                "{} has no standard error: the one computed ({:.1e} of its value) is below what the simulation resolves ({:.1e})",
+                NAMES[i], se_z, spread.resolution
+            ));
+            continue;
+        }
+        stderr[i] = params[i] * se_z;
         if se_z > 0.5 {
             warnings.push(format!(
                 "{} is poorly identified: standard error {:.0} % of its value",
@@ -267,20 +336,55 @@ pub fn uncertainty(
     if let (Some(k1), Some(k2)) = (k1, k2) {
         let corr = cov[(k1, k2)] / (cov[(k1, k1)] * cov[(k2, k2)]).sqrt();
         let sep = (params[T1].ln() - params[T2].ln()).abs();
-        let se = (chi2 * (cov[(k1, k1)] + cov[(k2, k2)] - 2.0 * cov[(k1, k2)])).sqrt();
+        let se = (cov[(k1, k1)] + cov[(k2, k2)] - 2.0 * cov[(k1, k2)]).sqrt();
         if sep < 2.0 * se || corr.abs() > 0.995 {
             warnings.push(format!(
                 "t1 and t2 are not separated by the data (ln t2/t1 = {sep:.3} against a standard error of {se:.3}, \
-                 correlation {corr:.3}): the two exponentials act as one"
+                 correlation {corr:.3}): the two exponentials act as one{}",
+                if spread.strict { "; A1, A2, t1 and t2 have no standard error, the curve over the speeds reached is what the data determine" } else { "" }
             ));
+            if spread.strict {
+                for i in [A1, A2, T1, T2] {
+                    stderr[i] = f64::NAN;
+                    identified[i] = false;
+                }
+            }
         }
     }
     (stderr, identified)
 }
 
 /// A start from variable projection over (t1, t2, vmax_p), on at most a few thousand
-/// observations.
+/// observations: the grid point whose linear solve fits best.
 fn initial(obs: &[Obs], prior: &Params, pos: bool, neg: bool) -> Params {
+    grid(obs, prior, pos, neg).into_iter().min_by(|a, b| a.0.total_cmp(&b.0)).map_or(*prior, |c| c.1)
+}
+
+/// Up to `n` starts from the variable-projection grid, the best first, each with velocity
+/// constants of the exercised branches at least a factor two from every start before it.
+/// The equation-error cost ranks the grid, but the reconstructed force it is computed on
+/// is biased where the filters smear fast transitions or the block lifts off, so its best
+/// point can lie in another valley of the output error than the truth: a refinement
+/// ranks these starts by its own cost instead of trusting one.
+pub fn starts(obs: &[Obs], prior: &Params, n: usize) -> Vec<Params> {
+    let (_, _, pos, neg) = exercised(obs);
+    let mut all = grid(obs, prior, pos, neg);
+    all.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let constants: Vec<usize> =
+        [(pos, VMAX_P), (neg, T1), (neg, T2)].iter().filter(|c| c.0).map(|c| c.1).collect();
+    let mut out: Vec<Params> = Vec::new();
+    for (_, p) in all {
+        let apart = |q: &Params| constants.iter().any(|&i| (p[i] / q[i]).ln().abs() > std::f64::consts::LN_2);
+        if out.len() < n && out.iter().all(apart) {
+            out.push(p);
+        }
+    }
+    out
+}
+
+/// Every point of the variable-projection grid over (t1, t2, vmax_p) with its linear
+/// solve's squared residual.
+fn grid(obs: &[Obs], prior: &Params, pos: bool, neg: bool) -> Vec<(f64, Params)> {
     let stride = (obs.len() / 3000).max(1);
     let sub: Vec<&Obs> = obs.iter().step_by(stride).collect();
     let umax = |s: f64| sub.iter().filter(|o| o.sign == s).map(|o| o.u).fold(0.0, f64::max).max(1e-9);
@@ -290,7 +394,7 @@ fn initial(obs: &[Obs], prior: &Params, pos: bool, neg: bool) -> Params {
     };
     let t_grid = if neg { logspace(un / 300.0, 3.0 * un, 16) } else { vec![prior[T1]] };
     let v_grid = if pos { logspace(up / 20.0, 1.5 * up, 10) } else { vec![prior[VMAX_P]] };
-    let mut best = (f64::INFINITY, *prior);
+    let mut out = Vec::new();
     for (a, &t1) in t_grid.iter().enumerate() {
         for &t2 in t_grid.iter().skip(a + 1).chain(if neg { None } else { Some(&prior[T2]) }) {
             for &vmax in &v_grid {
@@ -324,7 +428,7 @@ fn initial(obs: &[Obs], prior: &Params, pos: bool, neg: bool) -> Params {
                 let mk = m.select_columns(&keep);
                 let Ok(sol) = mk.clone().svd(true, true).solve(&rhs, 1e-12) else { continue };
                 let res = (&mk * &sol - &rhs).norm_squared();
-                if res < best.0 {
+                if res.is_finite() {
                     let mut c = [0.0; 6];
                     for (k, &col) in keep.iter().enumerate() {
                         c[col] = sol[k];
@@ -343,12 +447,12 @@ fn initial(obs: &[Obs], prior: &Params, pos: bool, neg: bool) -> Params {
                         p[T2] = t2;
                     }
                     p[MU0] = c[5].abs().max(1e-6);
-                    best = (res, p);
+                    out.push((res, p));
                 }
             }
         }
     }
-    best.1
+    out
 }
 
 #[cfg(test)]

@@ -141,6 +141,21 @@ impl LevenbergMarquardt {
     }
 }
 
+/// How far above the absolute tolerance the Newton decrement may be for a step of small
+/// gain to end the fit (a step that gains little where the decrement is larger than
+/// this is a step the damping cut short).
+const DECREMENT_SLACK: f64 = 100.0;
+
+/// `g' (J'J)^-1 g / 2`, with a relative ridge of 1e-12 on the scaled diagonal where
+/// J'J is singular.
+fn newton_decrement(jtj: &DMatrix<f64>, g: &DVector<f64>, diag: &DVector<f64>) -> f64 {
+    let mut a = jtj.clone();
+    for i in 0..a.nrows() {
+        a[(i, i)] += 1e-12 * diag[i];
+    }
+    a.cholesky().map_or(f64::INFINITY, |c| 0.5 * g.dot(&c.solve(g)))
+}
+
 fn half_sq(r: &DVector<f64>) -> f64 {
     0.5 * r.norm_squared()
 }
@@ -182,6 +197,13 @@ where
             self.converged = Some("gradient");
             return Ok((state, None));
         }
+        // The Newton decrement: what the undamped Gauss-Newton step would gain on the
+        // local quadratic model. Below the absolute tolerance nothing is left to gain.
+        let decrement = newton_decrement(&jtj, &g, &diag);
+        if self.atol > 0.0 && decrement <= self.atol {
+            self.converged = Some("decrement");
+            return Ok((state, None));
+        }
         for trial in 0..40 {
             let mut a = jtj.clone();
             for i in 0..a.nrows() {
@@ -214,7 +236,11 @@ where
             if cost_new.is_finite() && rho > 0.0 {
                 self.lambda *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
                 self.nu = 2.0;
-                if (cost - cost_new) <= self.ftol * cost || cost - cost_new <= self.atol {
+                // A step that gained little ends the fit only where the quadratic model
+                // says little is left: a step cut short by the damping after refused
+                // steps gains little far from the minimum too.
+                let small = (cost - cost_new) <= self.ftol * cost || cost - cost_new <= self.atol;
+                if small && (self.atol == 0.0 || decrement <= DECREMENT_SLACK * self.atol) {
                     self.converged = Some("cost");
                 }
                 if self.stop.as_ref().is_some_and(|s| (s.0)(&p_new)) {

@@ -235,6 +235,9 @@ pub fn load_signals(
     Ok(signals)
 }
 
+/// Starts from the equation-error grid besides its best fit that the refinement ranks.
+const STARTS: usize = 8;
+
 /// Run identify on recordings of one rig.
 pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identified> {
     let rig = rig::read_rig(&opts.rig)?;
@@ -252,31 +255,40 @@ pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identi
     // The refinement starts from the equation-error values, except that a velocity
     // constant below the slowest slip the guarded samples saw is not something those
     // samples could tell: it starts at that speed, where the motion can move it.
-    let mut start = equation_error.clone();
     // A branch seen in a tenth of the other's samples or fewer (reversals only) gives
     // the refinement a poor start: it starts from the mirror of the other instead.
     let count = |s: f64| obs.iter().filter(|o| o.sign == s && o.u > 0.0).count();
     let (np, nn) = (count(1.0), count(-1.0));
-    if branches_identified(&start.identified) == [true; 2] && (10 * np <= nn || 10 * nn <= np) {
-        let mut mirrored = start.clone();
-        for i in if 10 * np <= nn { 0..3 } else { 3..8 } {
-            mirrored.identified[i] = false;
-        }
-        mirror_missing(&mut mirrored, &signals, &rig.rig);
-        start.params = mirrored.params;
-    }
     let mut slow: Vec<f64> = obs.iter().filter(|o| o.sign < 0.0 && o.u > 0.0).map(|o| o.u).collect();
     slow.sort_by(f64::total_cmp);
-    if let Some(&u5) = slow.get(slow.len() / 20) {
-        let p = &mut start.params;
-        p[6] = p[6].max(u5);
-        p[7] = p[7].max(2.0 * p[6]);
-    }
+    let u5 = slow.get(slow.len() / 20).copied();
+    let prepared = |params: fit::Params| {
+        let mut f = Fit { params, ..equation_error.clone() };
+        mirror_missing(&mut f, &signals, &rig.rig);
+        if branches_identified(&f.identified) == [true; 2] && (10 * np <= nn || 10 * nn <= np) {
+            let mut mirrored = f.clone();
+            for i in if 10 * np <= nn { 0..3 } else { 3..8 } {
+                mirrored.identified[i] = false;
+            }
+            mirror_missing(&mut mirrored, &signals, &rig.rig);
+            f.params = mirrored.params;
+        }
+        if let Some(u5) = u5 {
+            let p = &mut f.params;
+            p[6] = p[6].max(u5);
+            p[7] = p[7].max(2.0 * p[6]);
+        }
+        f
+    };
+    let start = prepared(equation_error.params);
+    // Other starts from the equation-error grid, for the refinement to rank by its own cost.
+    let alternatives: Vec<fit::Params> =
+        fit::starts(&obs, &[1.0; 9], STARTS).into_iter().map(|p| prepared(p).params).collect();
     let refined = match opts.stage {
         Stage::EquationError => None,
         Stage::OutputError => {
             progress("refining through the simulator (output error)");
-            let mut r = refine::refine(&rig.rig, &signals, &start, &settings)?;
+            let mut r = refine::refine(&rig.rig, &signals, &start, &alternatives, &settings)?;
             mirror_missing(&mut r.fit, &signals, &rig.rig);
             Some(r)
         }

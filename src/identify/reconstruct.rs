@@ -99,7 +99,8 @@ pub fn reconstruct(rec: &Recording, rig: &RigFile) -> Result<Signals> {
     };
     let sos = rig.filter.sos(cutoff / (fs / 2.0)).map_err(|e| sig_err(rec, "filter design", e))?;
     let p = rig.derivative.polyorder;
-    let seg_window = segmentation_window(nf_x.sigma, rec.dt, rec.v_b);
+    let seg = segment(&rec.x, nf_x.sigma, rec.dt, rec.v_b).map_err(|e| sig_err(rec, "derivative", e))?;
+    let seg_window = seg.window;
     // The low-pass has already taken the noise out: the Savitzky-Golay stencil only
     // differentiates, so it is short (the segmentation window, at least p + 3).
     let half = match rig.derivative.window {
@@ -151,17 +152,7 @@ pub fn reconstruct(rec: &Recording, rig: &RigFile) -> Result<Signals> {
     let f: Vec<f64> =
         (0..n).map(|i| r.m * a[i] + r.k1 * x[i] + r.k2 * (x[i] - y[i]) + r.c1 * (v[i] - w[i])).collect();
     let v_rel: Vec<f64> = v.iter().map(|v| v - rec.v_b).collect();
-    // Stick and slip are told apart on a velocity of their own: a short quadratic
-    // Savitzky-Golay derivative of the raw displacement, just long enough that its
-    // noise (4 sigma) stays below 2 % of the belt speed. The smoother signals above
-    // would blur the ends of every stick phase over their long window.
-    let v_seg =
-        savgol::savgol_filter(&rec.x, seg_window, 2, 1, rec.dt).map_err(|e| sig_err(rec, "derivative", e))?;
-    let w3 = seg_window as f64;
-    let sigma_seg = nf_x.sigma * (12.0 / (w3 * (w3 * w3 - 1.0))).sqrt() / rec.dt;
-    let seg_rel: Vec<f64> = v_seg.iter().map(|v| v - rec.v_b).collect();
-    let stick_threshold = stick_threshold(&seg_rel, sigma_seg, rec.v_b);
-    let sticks = stick_phases(&seg_rel, stick_threshold, seg_window);
+    let Segmentation { v_rel: seg_rel, threshold: stick_threshold, sticks, .. } = seg;
     let mut stuck_from = vec![None; n];
     for &(a, b) in &sticks {
         for slot in &mut stuck_from[a..b] {
@@ -215,18 +206,60 @@ pub fn reconstruct(rec: &Recording, rig: &RigFile) -> Result<Signals> {
 }
 
 /// The shortest odd window (at least 5, at most 201) whose quadratic Savitzky-Golay
-/// derivative of white noise `sigma` has 4 sigma below 2 % of the belt speed: the
+/// derivative of white noise `sigma` has 4 sigma below `share` of the belt speed: the
 /// derivative's noise is `sigma sqrt(12 / (W (W^2 - 1))) / dt`.
-pub fn segmentation_window(sigma: f64, dt: f64, v_b: f64) -> usize {
+pub fn segmentation_window(sigma: f64, dt: f64, v_b: f64, share: f64) -> usize {
     let mut w = 5usize;
     while w < 201 {
         let wf = w as f64;
-        if 4.0 * sigma * (12.0 / (wf * (wf * wf - 1.0))).sqrt() / dt <= 0.02 * v_b.abs() {
+        if 4.0 * sigma * (12.0 / (wf * (wf * wf - 1.0))).sqrt() / dt <= share * v_b.abs() {
             break;
         }
         w += 2;
     }
     w
+}
+
+/// Stick told from slip, and the velocity and window it was told on.
+struct Segmentation {
+    window: usize,
+    v_rel: Vec<f64>,
+    threshold: f64,
+    sticks: Vec<(usize, usize)>,
+}
+
+/// Stick and slip told apart on a velocity of their own: a short quadratic
+/// Savitzky-Golay derivative of the raw displacement `x` (the smoother signals of the
+/// chain would blur the ends of every stick phase over their long window). A stick phase
+/// shows only if it outlasts the window, and a window short enough for the shortest
+/// phases is noisy, so the window is the data's: the shortest window considered (its
+/// noise, 4 sigma, a tenth of the belt speed) measures the phases' typical (median)
+/// length, and the least noisy window (4 sigma at 2, 4, 7 or 10 % of the belt speed)
+/// at most half that long tells them apart, so that every phase keeps an interior
+/// clear of its smeared ends.
+fn segment(x: &[f64], sigma: f64, dt: f64, v_b: f64) -> std::result::Result<Segmentation, String> {
+    let at = |window: usize| -> std::result::Result<Segmentation, String> {
+        let v = savgol::savgol_filter(x, window, 2, 1, dt)?;
+        let w3 = window as f64;
+        let sigma_seg = sigma * (12.0 / (w3 * (w3 * w3 - 1.0))).sqrt() / dt;
+        let v_rel: Vec<f64> = v.iter().map(|v| v - v_b).collect();
+        let threshold = stick_threshold(&v_rel, sigma_seg, v_b);
+        let sticks = stick_phases(&v_rel, threshold, window);
+        Ok(Segmentation { window, v_rel, threshold, sticks })
+    };
+    let windows: Vec<usize> =
+        [0.02, 0.04, 0.07, 0.1].iter().map(|&share| segmentation_window(sigma, dt, v_b, share)).collect();
+    let shortest = at(windows[3].min(x.len().max(5) | 1))?;
+    let mut lengths: Vec<usize> = shortest.sticks.iter().map(|(a, b)| b - a).collect();
+    lengths.sort_unstable();
+    let Some(&typical) = lengths.get(lengths.len() / 2) else {
+        // No phase at all: told on the least noisy window, for its error message.
+        return at(windows[0].min(x.len().max(5) | 1));
+    };
+    match windows.iter().find(|&&w| 2 * w <= typical) {
+        Some(&w) if w != shortest.window => at(w),
+        _ => Ok(shortest),
+    }
 }
 
 /// |v_rel| below which the block counts as stuck: four standard deviations of the

@@ -17,7 +17,7 @@
 //! with the parameters and the differences carry that.
 
 use super::belt_model;
-use super::fit::{Fit, Params};
+use super::fit::{covariance, uncertainty, Fit, Params, Spread};
 use super::lm::{LevenbergMarquardt, Stop};
 use super::reconstruct::Signals;
 use super::stick::{restick, stuck_state};
@@ -74,8 +74,16 @@ impl Refined {
     /// Cost per scored sample of any `model` on the refinement's own segments, each
     /// segment's state solved for it: the fitted model's is `cost_per_sample`, so another
     /// model (the truth that made a synthetic recording) is judged on the same footing.
+    /// Each segment's state is solved from its own start and from the fit's solved state
+    /// there, and the better taken: a local solve from one start alone can end on
+    /// another cycle for a model that did not walk there with the fit.
     pub fn cost_of(&self, model: &BeltModel, settings: &Settings) -> f64 {
-        segments_cost(model, &self.segs, settings)
+        let own = evaluate_model(model, Vec::new(), &self.segs, settings, None);
+        let from_fit = Rough { cost: f64::NAN, nuis: self.end.nuis.clone() };
+        let warm = evaluate_model(model, Vec::new(), &self.segs, settings, Some(from_fit));
+        let ssr = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>();
+        let total: f64 = own.residuals.iter().zip(&warm.residuals).map(|(a, b)| ssr(a).min(ssr(b))).sum();
+        total / (2.0 * own.samples.max(1) as f64)
     }
 }
 
@@ -791,9 +799,20 @@ pub(crate) fn fit_output_error(
     let ssr = r.norm_squared();
     let chi2 = ssr / (r.len() as f64 - n_par as f64).max(1.0);
     let mut stderr = vec![f64::NAN; theta.len()];
-    if let Some(cov) = jacobian.as_ref().and_then(|j| j.tr_mul(j).try_inverse()) {
+    let clusters = cycle_clusters(&at.residuals);
+    let spread = Spread {
+        residuals: r.as_slice(),
+        clusters: &clusters,
+        resolution: RESOLVED * settings.rtol,
+        strict: true,
+    };
+    if let Some(cov) = jacobian.as_ref().and_then(|j| covariance(j, chi2, &spread)) {
         for (k, &i) in outer.space.free.iter().enumerate() {
-            stderr[i] = outer.space.transform[i].slope(theta[i]) * (chi2 * cov[(k, k)]).sqrt();
+            let se_z = cov[(k, k)].sqrt();
+            // Below the simulator's resolution a standard error is not a determination.
+            if se_z >= spread.resolution {
+                stderr[i] = outer.space.transform[i].slope(theta[i]) * se_z;
+            }
         }
     }
     let end = Evaluation {
@@ -820,6 +839,18 @@ pub(crate) fn fit_output_error(
         jacobian,
         reused_rows: outer.reused.load(std::sync::atomic::Ordering::Relaxed),
     })
+}
+
+/// The smallest relative standard error an output-error fit can give, in units of the
+/// simulator's relative tolerance: the simulated positions are no better than that, so a
+/// smaller one comes from a derivative across a kink or a switching (a vmax_p at the
+/// fastest slip), not from the data.
+const RESOLVED: f64 = 10.0;
+
+/// The cycle of each residual, for the cluster-robust covariance: a cycle's residuals
+/// share its misfit.
+fn cycle_clusters(residuals: &[Vec<f64>]) -> Vec<usize> {
+    residuals.iter().enumerate().flat_map(|(c, r)| std::iter::repeat_n(c, r.len())).collect()
 }
 
 /// A model on segments with each segment's state from one iteration of its solve from
@@ -856,17 +887,26 @@ pub(crate) fn branch_support(signals: &[Signals], identified: &[bool; 9]) -> [bo
     [identified[0] || count(0) >= 5, identified[3] || count(1) >= 5]
 }
 
-/// The free parameters of the output-error fit: the identified ones, and every
-/// parameter of a branch the cycles exercise.
-pub(crate) fn free_parameters(signals: &[Signals], identified: &[bool; 9]) -> Vec<usize> {
-    let known = branch_support(signals, identified);
+/// The free parameters of the output-error fit: every parameter of a branch the data
+/// support, and mu0. The equation-error fit's flags do not hold a parameter: one it
+/// drove to a dead end (two equal exponentials, a vmax_p below every slip) is where the
+/// motion moves it. Only a vmax_p at or beyond the fastest slip with v_rel > 0 stays
+/// held (`start` has it there): beyond it only the slope of T+ is seen. `known` are the
+/// supported branches ([`branch_support`]), `fastest` that slip.
+pub(crate) fn free_parameters(known: [bool; 2], fastest: f64, start: &[f64]) -> Vec<usize> {
     (0..9)
-        .filter(|&i| {
-            identified[i]
-                || (i < 3 && known[0] && !identified[0])
-                || ((3..8).contains(&i) && known[1] && !identified[3])
+        .filter(|&i| match i {
+            2 => known[0] && start[2] < fastest,
+            0..=1 => known[0],
+            3..=7 => known[1],
+            _ => true,
         })
         .collect()
+}
+
+/// The fastest slip with v_rel > 0 among the equation-error fit's samples [m/s].
+fn fastest_forward_slip(signals: &[Signals]) -> f64 {
+    signals.iter().flat_map(|s| s.slip_samples().into_iter().map(move |i| s.v_rel[i])).fold(0.0, f64::max)
 }
 
 /// The segments of the recordings that a model with the supported branches can fit: a
@@ -880,8 +920,105 @@ pub(crate) fn fittable_segments(signals: &[Signals], identified: &[bool; 9]) -> 
     (all.into_iter().filter(fittable).collect(), dropped)
 }
 
+/// Cycles a start is ranked on, about: spread over the recordings, enough that one
+/// cycle's misfit does not decide, few enough that ranking costs a fraction of the fit.
+const PROBE: usize = 16;
+
+/// Starts whose short fits on the probe cycles decide the refinement's start.
+const KEEP: usize = 3;
+
+/// Whether a cost per scored sample is at the noise floor: within five standard
+/// deviations of a chi-square per sample over `samples` samples (two residuals each).
+pub(crate) fn at_noise_floor(cost: f64, samples: usize) -> bool {
+    cost <= 1.0 + 5.0 * (2.0 / samples as f64).sqrt()
+}
+
+/// The refinement's start: `start` (the equation-error fit) and the `alternatives` are
+/// ranked by their rough output-error cost on a spread subset of the cycles; unless the
+/// best is at the noise floor already, the best [`KEEP`] are each fitted there for a
+/// few iterations and the lowest end is taken. A start whose velocity constants lie
+/// outside the speeds reached has no gradient to come back with (a vmax_p below every
+/// slip holds T+ flat), so a local fit from one start ends where that start put it.
+fn choose_start<'a>(
+    segs: &[Segment],
+    start: &Params,
+    alternatives: &[Params],
+    build: &(dyn Fn(&[f64]) -> BeltModel + Sync),
+    space: &dyn Fn(Vec<f64>) -> Space<'a>,
+    settings: &Settings,
+) -> Result<Vec<f64>> {
+    if alternatives.is_empty() {
+        return Ok(start.to_vec());
+    }
+    let probe: Vec<Segment> = segs.iter().step_by((segs.len() / PROBE).max(1)).cloned().collect();
+    let samples: usize = probe.iter().map(|s| s.x.len()).sum();
+    let mut ranked: Vec<(f64, Vec<f64>)> = std::iter::once(start)
+        .chain(alternatives)
+        .map(|p| (rough(&build(p), &probe, settings).cost, p.to_vec()))
+        .filter(|(c, _)| c.is_finite())
+        .collect();
+    ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
+    if std::env::var("FRICTIONID_DEBUG").is_ok() {
+        for (c, p) in &ranked {
+            eprintln!("start rough {c:.4}: {p:.4?}");
+        }
+    }
+    match ranked.first() {
+        None => return Ok(start.to_vec()),
+        Some((c, p)) if at_noise_floor(*c, samples) => return Ok(p.clone()),
+        _ => {}
+    }
+    let until = Until { iters: 10, ftol: 1e-4, stop: None, stderr: false };
+    let mut best: Option<(f64, Vec<f64>)> = None;
+    for (_, p) in ranked.into_iter().take(KEEP) {
+        let fit = fit_output_error(&probe, space(p), settings, &until, None)?;
+        if std::env::var("FRICTIONID_DEBUG").is_ok() {
+            eprintln!("probe fit {:.4} in {}: {:.4?}", fit.cost_per_sample, fit.iterations, fit.theta);
+        }
+        if best.as_ref().is_none_or(|b| fit.ssr < b.0) {
+            best = Some((fit.ssr, fit.theta));
+        }
+    }
+    Ok(best.map_or_else(|| start.to_vec(), |b| b.1))
+}
+
+/// The base model's parameter space with `free` parameters: the velocity constants
+/// (vmax_p, t1, t2) stay above `floor`, the recordings' stick threshold, and a free one
+/// starts at least at twice it: below it no slip sample sees the shape they give their
+/// branch, and a branch that falls over 1e-13 m/s makes every simulation stiff (seconds
+/// a cycle) for nothing. A held one is raised only as far as the slip samples cannot
+/// tell (vmax_p to the threshold, an exponential's constant to a tenth of it, e^-10 at
+/// the threshold).
+pub(crate) fn base_space<'a>(
+    base: &Params,
+    mut free: Vec<usize>,
+    floor: f64,
+    build: &'a (dyn Fn(&[f64]) -> BeltModel + Sync),
+) -> Space<'a> {
+    let mut theta = base.to_vec();
+    let mut transform = vec![Transform::Log; 9];
+    for i in [2, 6, 7] {
+        transform[i] = Transform::Above(floor);
+        let held = if i == 2 { floor } else { 0.1 * floor };
+        theta[i] = theta[i].max(if free.contains(&i) { 2.0 * floor } else { held });
+    }
+    free.sort_unstable();
+    Space { theta, free, transform, build }
+}
+
+/// The lowest of the recordings' stick thresholds [m/s].
+pub(crate) fn stick_threshold(signals: &[Signals]) -> f64 {
+    signals.iter().map(|s| s.info.stick_threshold).fold(f64::INFINITY, f64::min)
+}
+
 /// Refine the equation-error fit through the simulator.
-pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settings) -> Result<Refined> {
+pub fn refine(
+    rig: &BeltRig,
+    signals: &[Signals],
+    start: &Fit,
+    alternatives: &[Params],
+    settings: &Settings,
+) -> Result<Refined> {
     // What goes wrong here is the recordings' (exit 1, naming them), not the command's.
     let files = signals.iter().map(|s| s.file.as_str()).collect::<Vec<_>>().join(", ");
     let data_error = |message: String| {
@@ -893,13 +1030,13 @@ pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settin
             "no cycle to refine on: every cycle slips on a branch that is not identified".into(),
         ));
     }
-    let free = free_parameters(signals, &start.identified);
+    let (known, fastest) = (branch_support(signals, &start.identified), fastest_forward_slip(signals));
     let build = |p: &[f64]| belt_model(rig, p.try_into().expect("nine parameters"));
-    let space = |theta: Vec<f64>| Space {
-        theta,
-        free: free.clone(),
-        transform: vec![Transform::Log; 9],
-        build: &build,
+    let floor = stick_threshold(signals);
+    // Each start frees what it can move (a vmax_p it has below the fastest slip).
+    let space = |theta: Vec<f64>| {
+        let free = free_parameters(known, fastest, &theta);
+        base_space(theta[..].try_into().expect("nine parameters"), free, floor, &build)
     };
     let as_input = |e: crate::Error| match e {
         crate::Error::Usage(m) => data_error(m),
@@ -907,6 +1044,9 @@ pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settin
     };
     let first = evaluate(&build, start.params.to_vec(), &segs, settings, None);
     let cost_before = first.cost_per_sample();
+    let theta0 =
+        choose_start(&segs, &start.params, alternatives, &build, &space, settings).map_err(as_input)?;
+    let moved = theta0 != start.params.to_vec();
     // A long recording (at least twice SUBSET cycles) is refined first on a subset of its
     // cycles spread over it (every k-th, k = N / SUBSET: SUBSET to 2 SUBSET - 1 of them):
     // from that optimum, a few of the full fit's standard errors away, the fit on all
@@ -916,12 +1056,12 @@ pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settin
     let (theta0, seed) = if stride >= 2 {
         let subset: Vec<Segment> = segs.iter().step_by(stride).cloned().collect();
         let until = Until { stderr: false, ..Until::converged(REFINE_ITERS) };
-        let sub = fit_output_error(&subset, space(start.params.to_vec()), settings, &until, None)
-            .map_err(as_input)?;
+        let sub = fit_output_error(&subset, space(theta0), settings, &until, None).map_err(as_input)?;
         (sub.theta, None)
     } else {
-        (start.params.to_vec(), Some(first))
+        (theta0, (!moved).then_some(first))
     };
+    let free = free_parameters(known, fastest, &theta0);
     let oe = fit_output_error(&segs, space(theta0), settings, &Until::converged(REFINE_ITERS), seed)
         .map_err(as_input)?;
     let params: Params = oe.theta.clone().try_into().expect("nine parameters");
@@ -933,11 +1073,31 @@ pub fn refine(rig: &BeltRig, signals: &[Signals], start: &Fit, settings: &Settin
         .filter(|w| !w.contains("poorly identified") && !w.contains("not separated"))
         .cloned()
         .collect();
-    let (stderr, identified) = super::fit::uncertainty(&j, chi2, &free, &params, &mut warnings);
+    let residuals: Vec<f64> = oe.end.residuals.concat();
+    let clusters = cycle_clusters(&oe.end.residuals);
+    let spread = Spread {
+        residuals: &residuals,
+        clusters: &clusters,
+        resolution: RESOLVED * settings.rtol,
+        strict: true,
+    };
+    let (mut stderr, mut identified) = uncertainty(&j, chi2, &spread, &free, &params, &mut warnings);
+    // With vmax_p held at the fastest slip, Tmin_p is the line's value there: the slope
+    // is what the data determine, not the model's constant.
+    if !free.contains(&2) && identified[1] {
+        stderr[1] = f64::NAN;
+        identified[1] = false;
+        warnings.push(
+            "Tmin_p has no standard error: with vmax_p held at the fastest slip it is the line's value there, \
+             and the slope of T+ over the speeds reached is what the data determine"
+                .into(),
+        );
+    }
     // A branch the motion identified after all is no longer reported missing.
     let stale = |w: &String| {
         (identified[0] && w.starts_with("T+ is not identified"))
             || (identified[3] && w.starts_with("T- is not identified"))
+            || (free.contains(&2) && w.starts_with("vmax_p is not identified"))
     };
     warnings.retain(|w| !stale(w));
     if dropped > 0 {
