@@ -30,6 +30,9 @@
 //! (and the smaller sizes of that effect are then not run: a smaller effect is taken to
 //! be found no more often); the table says so.
 
+#[path = "common/args.rs"]
+mod args;
+use args::arg;
 use frictionid::identify::{identify, Options, Stage};
 use frictionid::model::{read_model, BeltModel, Initial, Model};
 use frictionid::signal::noise;
@@ -102,14 +105,6 @@ fn record(model: &BeltModel, v_b: f64, seed: u64, dir: &Path, rig_text: &str) ->
     let rig = dir.join("rig.toml");
     std::fs::write(&rig, format!("{rig_text}\n[belt]\nv_b = {v_b}\n")).expect("write the rig file");
     (rec, rig)
-}
-
-fn arg<T: std::str::FromStr>(args: &[String], name: &str, default: T) -> T {
-    args.iter()
-        .position(|a| a == name)
-        .and_then(|i| args.get(i + 1))
-        .map(|v| v.parse().unwrap_or_else(|_| panic!("bad value for {name}")))
-        .unwrap_or(default)
 }
 
 fn main() {

@@ -33,19 +33,14 @@
 
 mod zoo;
 
+#[path = "../common/args.rs"]
+mod args;
+use args::arg;
 use frictionid::model::{to_toml, Model, ModelFile, SimulationSpec};
 use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
 use zoo::*;
-
-fn arg<T: std::str::FromStr>(args: &[String], name: &str, default: T) -> T {
-    args.iter()
-        .position(|a| a == name)
-        .and_then(|i| args.get(i + 1))
-        .map(|v| v.parse().unwrap_or_else(|_| panic!("bad value for {name}")))
-        .unwrap_or(default)
-}
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();

@@ -137,7 +137,7 @@ impl Family<'_> {
 fn space<'a>(
     effect: Option<&dyn Effect>,
     dt: f64,
-    floor: f64,
+    speeds: (f64, f64),
     base: &Params,
     identified: &[bool; 9],
     start: &[f64],
@@ -145,7 +145,7 @@ fn space<'a>(
 ) -> Space<'a> {
     let replaced: &[usize] = effect.map_or(&[], |e| e.replaces());
     let free: Vec<usize> = (0..9).filter(|&i| identified[i] && !replaced.contains(&i)).collect();
-    let mut space = refine::base_space(base, free, floor, build);
+    let mut space = refine::base_space(base, free, speeds, build);
     space.theta.extend_from_slice(start);
     if let Some(e) = effect {
         for (k, t) in e.transforms(dt).into_iter().enumerate() {
@@ -224,7 +224,7 @@ fn round(
 ) -> Result<(Round, Chosen)> {
     let lib = library();
     let dt = signals[0].dt;
-    let floor = refine::stick_threshold(signals);
+    let speeds = refine::speed_range(signals);
     let mut model = belt_model(rig, base);
     if let Some((e, v)) = base_effect {
         e.apply(&mut model, v);
@@ -303,7 +303,7 @@ fn round(
         let fit_base = |p: &Params, seed: Option<refine::Evaluation>| {
             refine::fit_output_error(
                 &train,
-                space(None, dt, floor, p, free, &[], &build0),
+                space(None, dt, speeds, p, free, &[], &build0),
                 settings,
                 &scoring(10, None),
                 seed,
@@ -337,7 +337,7 @@ fn round(
             let fam = Family { rig, effect: Some(e) };
             let build = |t: &[f64]| fam.build(t);
             let sig = if on_unrefined(k) { &sigs_u[k].1 } else { &sigs[k].1 };
-            law::fit_law(&space(Some(e), dt, floor, base, free, &sig.start, &build), signals, 100)
+            law::fit_law(&space(Some(e), dt, speeds, base, free, &sig.start, &build), signals, 100)
         };
         // Off the noise floor the z-scores do not rank signatures within a factor two
         // of the strongest (as at the floor, where a leader stands only with twice the
@@ -396,7 +396,7 @@ fn round(
             // there.)
             let score = |theta: Vec<f64>| {
                 let base: Params = theta[..9].try_into().expect("nine");
-                let theta = space(Some(e), dt, floor, &base, free, &theta[9..], &build).theta;
+                let theta = space(Some(e), dt, speeds, &base, free, &theta[9..], &build).theta;
                 (refine::rough(&build(&theta), &train, settings), theta)
             };
             let evaluated = |(r, theta): (refine::Rough, Vec<f64>)| {
@@ -444,7 +444,7 @@ fn round(
                 let start_base: Params = start.theta[..9].try_into().expect("nine");
                 refine::fit_output_error(
                     &train,
-                    space(Some(e), dt, floor, &start_base, free, &start.theta[9..], &build),
+                    space(Some(e), dt, speeds, &start_base, free, &start.theta[9..], &build),
                     settings,
                     &scoring(iters, Some(dead.clone())),
                     Some(start),
@@ -584,10 +584,10 @@ pub fn diagnose(
     // as stuck, no slip sample can move it, and it is held (raised only as far as the
     // slip samples cannot tell, see `space`).
     let [pos, neg] = refine::branch_support(signals, identified);
-    let threshold = refine::stick_threshold(signals);
+    let speeds = refine::speed_range(signals);
     let free: &[bool; 9] = &std::array::from_fn(|i| {
         let exercised = i == 8 || (i < 3 && pos) || ((3..8).contains(&i) && neg);
-        let unresolved = [2, 6, 7].contains(&i) && base[i] < threshold;
+        let unresolved = [2, 6, 7].contains(&i) && base[i] < speeds.0;
         identified[i] || (exercised && !unresolved)
     });
     let (first, chosen) = round(rig, signals, None, base, unrefined, free, refined, settings)?;
@@ -605,7 +605,7 @@ pub fn diagnose(
     let start_base: Params = theta_train[..9].try_into().expect("nine");
     let aug = refine::fit_output_error(
         &segs,
-        space(Some(e), signals[0].dt, threshold, &start_base, free, &theta_train[9..], &build),
+        space(Some(e), signals[0].dt, speeds, &start_base, free, &theta_train[9..], &build),
         settings,
         &refine::Until::converged(8),
         at_train.joined(at_test),
@@ -696,7 +696,15 @@ mod tests {
         let fit_within = |iters: u64| {
             refine::fit_output_error(
                 &segs,
-                space(Some(e), signals[0].dt, 0.0, &base, &free, &[0.15, 0.05], &build),
+                space(
+                    Some(e),
+                    signals[0].dt,
+                    refine::speed_range(&signals),
+                    &base,
+                    &free,
+                    &[0.15, 0.05],
+                    &build,
+                ),
                 &settings,
                 &refine::Until::converged(iters),
                 None,

@@ -273,15 +273,17 @@ pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identi
             mirror_missing(&mut mirrored, &signals, &rig.rig);
             f.params = mirrored.params;
         }
-        if let Some(u5) = u5 {
-            let p = &mut f.params;
-            p[6] = p[6].max(u5);
-            p[7] = p[7].max(2.0 * p[6]);
-        }
         f
     };
-    let start = prepared(equation_error.params);
-    // Other starts from the equation-error grid, for the refinement to rank by its own cost.
+    let mut start = prepared(equation_error.params);
+    if let Some(u5) = u5 {
+        let p = &mut start.params;
+        p[6] = p[6].max(u5);
+        p[7] = p[7].max(2.0 * p[6]);
+    }
+    // Other starts from the equation-error grid, for the refinement to rank by its own
+    // cost; these keep their constants below the slowest guarded slip (the motion sees
+    // the slip near stick that the guarded samples leave out).
     let alternatives: Vec<fit::Params> =
         fit::starts(&obs, &[1.0; 9], STARTS).into_iter().map(|p| prepared(p).params).collect();
     let refined = match opts.stage {

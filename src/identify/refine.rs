@@ -924,7 +924,7 @@ pub(crate) fn fittable_segments(signals: &[Signals], identified: &[bool; 9]) -> 
 /// cycle's misfit does not decide, few enough that ranking costs a fraction of the fit.
 const PROBE: usize = 16;
 
-/// Starts whose short fits on the probe cycles decide the refinement's start.
+/// Starts that go on from the first round of short fits on the probe cycles.
 const KEEP: usize = 3;
 
 /// Whether a cost per scored sample is at the noise floor: within five standard
@@ -935,8 +935,10 @@ pub(crate) fn at_noise_floor(cost: f64, samples: usize) -> bool {
 
 /// The refinement's start: `start` (the equation-error fit) and the `alternatives` are
 /// ranked by their rough output-error cost on a spread subset of the cycles; unless the
-/// best is at the noise floor already, the best [`KEEP`] are each fitted there for a
-/// few iterations and the lowest end is taken. A start whose velocity constants lie
+/// best is at the noise floor already, each is fitted there for three iterations (in
+/// that order, until one reaches the noise floor), the best [`KEEP`] of those ten
+/// more, and the lowest end is taken (the rough cost of a
+/// start far from the data does not rank its valley; a few iterations do). A start whose velocity constants lie
 /// outside the speeds reached has no gradient to come back with (a vmax_p below every
 /// slip holds T+ flat), so a local fit from one start ends where that start put it.
 fn choose_start<'a>(
@@ -968,42 +970,76 @@ fn choose_start<'a>(
         Some((c, p)) if at_noise_floor(*c, samples) => return Ok(p.clone()),
         _ => {}
     }
-    let until = Until { iters: 10, ftol: 1e-4, stop: None, stderr: false };
-    let mut best: Option<(f64, Vec<f64>)> = None;
-    for (_, p) in ranked.into_iter().take(KEEP) {
-        let fit = fit_output_error(&probe, space(p), settings, &until, None)?;
-        if std::env::var("FRICTIONID_DEBUG").is_ok() {
-            eprintln!("probe fit {:.4} in {}: {:.4?}", fit.cost_per_sample, fit.iterations, fit.theta);
+    // Successive halving: every start a few iterations, then the best KEEP further.
+    let short = |p: Vec<f64>, iters: u64| {
+        let until = Until { iters, ftol: 1e-4, stop: None, stderr: false };
+        fit_output_error(&probe, space(p), settings, &until, None).map(|f| (f.ssr, f.theta))
+    };
+    // (In the order of their rough costs; one that reaches the noise floor ends the round.)
+    let mut round: Vec<(f64, Vec<f64>)> = Vec::new();
+    for (_, p) in ranked {
+        let fit = short(p, 3)?;
+        if at_noise_floor(fit.0 / (2.0 * samples as f64), samples) {
+            return Ok(fit.1);
         }
-        if best.as_ref().is_none_or(|b| fit.ssr < b.0) {
-            best = Some((fit.ssr, fit.theta));
+        round.push(fit);
+    }
+    round.sort_by(|a, b| a.0.total_cmp(&b.0));
+    if std::env::var("FRICTIONID_DEBUG").is_ok() {
+        for (c, p) in &round {
+            eprintln!("first round {:.4}: {p:.4?}", c / (2.0 * samples as f64));
+        }
+    }
+    let mut best: Option<(f64, Vec<f64>)> = None;
+    for (_, p) in round.into_iter().take(KEEP) {
+        let fit = short(p, 10)?;
+        if best.as_ref().is_none_or(|b| fit.0 < b.0) {
+            best = Some(fit);
         }
     }
     Ok(best.map_or_else(|| start.to_vec(), |b| b.1))
 }
 
 /// The base model's parameter space with `free` parameters: the velocity constants
-/// (vmax_p, t1, t2) stay above `floor`, the recordings' stick threshold, and a free one
-/// starts at least at twice it: below it no slip sample sees the shape they give their
-/// branch, and a branch that falls over 1e-13 m/s makes every simulation stiff (seconds
-/// a cycle) for nothing. A held one is raised only as far as the slip samples cannot
-/// tell (vmax_p to the threshold, an exponential's constant to a tenth of it, e^-10 at
-/// the threshold).
+/// (vmax_p, t1, t2) stay within `speeds` ([`speed_range`]). Below its floor, the stick
+/// threshold, no slip sample sees the shape they give their branch, and a branch that
+/// falls over 1e-13 m/s makes every simulation stiff (seconds a cycle) for nothing; a
+/// free one starts at least at twice it. Far above the fastest slip an exponential is a
+/// straight line over the speeds reached (its constant and amplitude tell only their
+/// ratio, its offset joins Tinf_n's), so a constant that runs away there is stopped at
+/// the ceiling instead of growing without end. A held one is raised only as far as the
+/// slip samples cannot tell (vmax_p to the threshold, an exponential's constant to a
+/// tenth of it, e^-10 at the threshold).
 pub(crate) fn base_space<'a>(
     base: &Params,
     mut free: Vec<usize>,
-    floor: f64,
+    (floor, ceiling): (f64, f64),
     build: &'a (dyn Fn(&[f64]) -> BeltModel + Sync),
 ) -> Space<'a> {
     let mut theta = base.to_vec();
     let mut transform = vec![Transform::Log; 9];
     for i in [2, 6, 7] {
-        transform[i] = Transform::Above(floor);
+        transform[i] = Transform::Between(floor, ceiling.max(4.0 * floor));
         let held = if i == 2 { floor } else { 0.1 * floor };
         theta[i] = theta[i].max(if free.contains(&i) { 2.0 * floor } else { held });
     }
     free.sort_unstable();
     Space { theta, free, transform, build }
+}
+
+/// How many times the fastest slip a velocity constant may reach ([`base_space`]): at a
+/// hundred times the speeds reached an exponential departs from its line by 5e-5 of
+/// its amplitude.
+const CEILING: f64 = 100.0;
+
+/// The range of the velocity constants on these recordings: from the lowest stick
+/// threshold to [`CEILING`] times the fastest slip either way [m/s].
+pub(crate) fn speed_range(signals: &[Signals]) -> (f64, f64) {
+    let fastest = signals
+        .iter()
+        .flat_map(|s| s.slip_samples().into_iter().map(move |i| s.v_rel[i].abs()))
+        .fold(0.0, f64::max);
+    (stick_threshold(signals), CEILING * fastest)
 }
 
 /// The lowest of the recordings' stick thresholds [m/s].
@@ -1032,11 +1068,11 @@ pub fn refine(
     }
     let (known, fastest) = (branch_support(signals, &start.identified), fastest_forward_slip(signals));
     let build = |p: &[f64]| belt_model(rig, p.try_into().expect("nine parameters"));
-    let floor = stick_threshold(signals);
+    let speeds = speed_range(signals);
     // Each start frees what it can move (a vmax_p it has below the fastest slip).
     let space = |theta: Vec<f64>| {
         let free = free_parameters(known, fastest, &theta);
-        base_space(theta[..].try_into().expect("nine parameters"), free, floor, &build)
+        base_space(theta[..].try_into().expect("nine parameters"), free, speeds, &build)
     };
     let as_input = |e: crate::Error| match e {
         crate::Error::Usage(m) => data_error(m),
