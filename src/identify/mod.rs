@@ -235,6 +235,57 @@ pub fn load_signals(
     Ok(signals)
 }
 
+/// How far beyond a recording's own scales a fitted value may lie before it is refused
+/// as absurd: a friction level a thousand times the largest spring force the rig held,
+/// a velocity constant a thousand times the fastest slip, a mu0 whose dN term would be.
+const ABSURD: f64 = 1e3;
+
+/// Every base parameter finite, positive and within [`ABSURD`] times the recordings'
+/// physical scales; otherwise an error naming the parameter, its value and the scale
+/// (a fit that ran away must not be written as a model).
+fn within_scales(p: &fit::Params, signals: &[Signals], rig: &crate::model::BeltRig) -> Result<()> {
+    let force = signals
+        .iter()
+        .map(|s| rig.k1 * s.x_scale + rig.k2 * (s.x_scale + s.y_scale) + rig.c1 * s.v_b.abs())
+        .fold(0.0, f64::max);
+    let speed = signals.iter().flat_map(|s| s.v_rel.iter().map(|v| v.abs())).fold(0.0, f64::max);
+    let dn = signals.iter().map(|s| rig.k3 * s.y_scale + rig.c2 * s.v_b.abs()).fold(0.0, f64::max);
+    for (i, name) in NAMES.iter().enumerate() {
+        let (scale, unit) = match i {
+            2 | 6 | 7 => (speed, "m/s, the fastest slip"),
+            8 => (force / dn.max(f64::MIN_POSITIVE), ", the largest spring force over the largest dN"),
+            _ => (force, "N, the largest spring force"),
+        };
+        if !(p[i].is_finite() && p[i] >= 0.0 && p[i] <= ABSURD * scale.max(f64::MIN_POSITIVE)) {
+            let files = signals.iter().map(|s| s.file.as_str()).collect::<Vec<_>>().join(", ");
+            return Err(Error::Input(InputError {
+                file: files,
+                line: None,
+                field: Some(name.to_string()),
+                message: format!(
+                    "the fit ran away: {name} = {:e}, beyond {ABSURD:e} times the recording's scale ({scale:.4e} {unit}); \
+                     no model is written (check the rig's constants and the belt velocity)",
+                    p[i]
+                ),
+            }));
+        }
+    }
+    Ok(())
+}
+
+/// A friction level that a start holds at almost nothing (below a thousandth of its
+/// branch's static value, as a fit drives it against its bound) is raised to a tenth of
+/// that value: fitted as a logarithm, a level near zero has no gradient to come back
+/// with, and the motion may well need it.
+fn lift_levels(p: &mut fit::Params) {
+    let statics = [p[0], p[3] + p[4] + p[5]];
+    for (i, branch) in [(0, 0), (1, 0), (3, 1), (4, 1), (5, 1)] {
+        if p[i] < 1e-3 * statics[branch] {
+            p[i] = 0.1 * statics[branch];
+        }
+    }
+}
+
 /// Starts from the equation-error grid besides its best fit that the refinement ranks.
 const STARTS: usize = 8;
 
@@ -273,6 +324,7 @@ pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identi
             mirror_missing(&mut mirrored, &signals, &rig.rig);
             f.params = mirrored.params;
         }
+        lift_levels(&mut f.params);
         f
     };
     let mut start = prepared(equation_error.params);
@@ -296,6 +348,7 @@ pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identi
         }
     };
     let last = refined.as_ref().map_or(&equation_error, |r| &r.fit);
+    within_scales(&last.params, &signals, &rig.rig)?;
     warnings.extend(last.warnings.iter().cloned());
     let model = belt_model(&rig.rig, &last.params);
     progress("validating by simulation");
@@ -332,7 +385,7 @@ pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identi
     let (mut diagnosis, mut augmented_model, mut augmented_validations) = (None, None, Vec::new());
     if opts.diagnose && opts.stage == Stage::OutputError {
         progress("diagnosing the residual");
-        let d = crate::diagnose::diagnose(
+        let mut d = crate::diagnose::diagnose(
             &rig.rig,
             &signals,
             &last.params,
@@ -341,13 +394,18 @@ pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identi
             refined.as_ref(),
             &settings,
         )?;
-        if let Some(a) = &d.augmented {
+        if let Some(a) = d.augmented.as_mut() {
             if a.fit.capped {
+                // No promise about an optimum the refit did not reach.
+                a.fit.stderr.iter_mut().for_each(|s| *s = f64::NAN);
                 warnings.push(format!(
-                    "the refit of the model with {} stopped at its cap of {} iterations before its convergence tests held: its parameters may still be off their optimum",
+                    "the refit of the model with {} stopped at its cap of {} iterations before its convergence tests held: \
+                     its parameters may still be off their optimum, and no standard errors are given",
                     a.effect, a.fit.iterations
                 ));
             }
+        }
+        if let Some(a) = &d.augmented {
             for s in &signals {
                 augmented_validations.push(validate::validate(&a.model, s, &settings));
             }
@@ -368,6 +426,7 @@ pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identi
                 .filter(|(_, s)| s.is_finite())
                 .map(|(n, s)| (n, *s))
                 .collect();
+            within_scales(&a.base, &signals, &rig.rig)?;
             augmented_model = Some(mf);
         }
         diagnosis = Some(d);
@@ -384,4 +443,27 @@ pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identi
         augmented_validations,
         warnings,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A fitted value beyond the recording's scales is an error naming the parameter;
+    /// the true model's values pass.
+    #[test]
+    fn a_runaway_value_is_refused_by_name() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let rig = rig::read_rig(&root.join("fixtures/models/si_rig.toml")).unwrap();
+        let signals =
+            load_signals(&[root.join("fixtures/models/si_pos_noisy.csv")], &rig, &mut |_| {}).unwrap();
+        let truth = [3.63, 0.86, 0.27, 1.42, 2.3929, 2.1271, 0.0342, 0.30529, 1.1];
+        assert!(within_scales(&truth, &signals, &rig.rig).is_ok());
+        for (i, bad) in [(1, 2.5e291), (7, f64::INFINITY), (2, f64::NAN), (4, -1.0)] {
+            let mut p = truth;
+            p[i] = bad;
+            let Err(Error::Input(e)) = within_scales(&p, &signals, &rig.rig) else { panic!("{bad} passed") };
+            assert_eq!(e.field.as_deref(), Some(NAMES[i]), "{}", e.message);
+        }
+    }
 }

@@ -1142,8 +1142,12 @@ pub fn refine(
         ));
     }
     if oe.capped {
+        // A standard error is a promise about the optimum; a fit that did not reach it
+        // makes none.
+        stderr = [f64::NAN; 9];
         warnings.push(format!(
-            "the output-error refinement stopped at its cap of {iterations} iterations before its convergence tests held: the parameters may still be off their optimum"
+            "the output-error refinement stopped at its cap of {iterations} iterations before its convergence tests held: \
+             the parameters may still be off their optimum, and no standard errors are given"
         ));
     }
     let fit =
