@@ -147,7 +147,7 @@ fn report(indexed: &[(usize, Draw, Outcome)], seed: u64, seconds: f64) -> String
     let alarms = controls.iter().filter(|(_, o)| !ok(o) || o.selected.is_some()).count();
     let errors = rows.iter().filter(|(_, o)| !ok(o)).count();
     writeln!(t, "# Rig zoo: {n} recordings, seed {seed}\n").unwrap();
-    writeln!(t, "`cargo run --release --example zoo -- --n {n} --seed {seed} --out reports/zoo.md`; the ranges are in `examples/zoo.rs`. {:.1} min of wall time on this machine.\n", seconds / 60.0).unwrap();
+    writeln!(t, "`cargo run --release --example zoo -- --n {n} --seed {seed} --out reports/zoo.md`; the ranges are in `examples/zoo/zoo.rs`. {:.1} min of wall time on this machine.\n", seconds / 60.0).unwrap();
     writeln!(t, "| target | measured | met |").unwrap();
     writeln!(t, "|---|---|---|").unwrap();
     let mut target = |name: &str, value: f64, goal: f64, above: bool, detail: String| {

@@ -1078,6 +1078,13 @@ pub fn refine(
         crate::Error::Usage(m) => data_error(m),
         e => e,
     };
+    // A vmax_p the equation-error fit held at the fastest slip starts just below it, free:
+    // that fit sees the forward slip only between guard bands, and T+ may well level off
+    // within the speeds the motion reaches.
+    let mut start = start.clone();
+    if known[0] && start.params[2] >= fastest {
+        start.params[2] = 0.9 * fastest;
+    }
     let first = evaluate(&build, start.params.to_vec(), &segs, settings, None);
     let cost_before = first.cost_per_sample();
     let theta0 =
@@ -1120,11 +1127,13 @@ pub fn refine(
     let (mut stderr, mut identified) = uncertainty(&j, chi2, &spread, &free, &params, &mut warnings);
     // With vmax_p held at the fastest slip, Tmin_p is the line's value there: the slope
     // is what the data determine, not the model's constant.
-    if !free.contains(&2) && identified[1] {
-        stderr[1] = f64::NAN;
-        identified[1] = false;
+    if (!free.contains(&2) || params[2] >= 0.99 * fastest) && identified[1] {
+        for i in [1, 2] {
+            stderr[i] = f64::NAN;
+            identified[i] = false;
+        }
         warnings.push(
-            "Tmin_p has no standard error: with vmax_p held at the fastest slip it is the line's value there, \
+            "Tmin_p and vmax_p have no standard error: with vmax_p at the fastest slip or beyond, Tmin_p is the line's value there, \
              and the slope of T+ over the speeds reached is what the data determine"
                 .into(),
         );
@@ -1134,6 +1143,10 @@ pub fn refine(
         (identified[0] && w.starts_with("T+ is not identified"))
             || (identified[3] && w.starts_with("T- is not identified"))
             || (free.contains(&2) && w.starts_with("vmax_p is not identified"))
+            || super::fit::NAMES
+                .iter()
+                .enumerate()
+                .any(|(i, n)| identified[i] && w.starts_with(&format!("{n} is not identified")))
     };
     warnings.retain(|w| !stale(w));
     if dropped > 0 {
