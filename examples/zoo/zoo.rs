@@ -140,7 +140,7 @@ fn stick_slips(mode: &[i8]) -> bool {
 /// zoo): drawn again until it stick-slips.
 pub fn draw(seed: u64, k: usize, longest: f64) -> (Draw, frictionid::sim::BeltTrajectory) {
     let mut rng = Rng(seed.wrapping_mul(1_000_003).wrapping_add(k as u64));
-    let effect = if k % 2 == 0 { None } else { Some(EFFECTS[(k / 2) % EFFECTS.len()]) };
+    let effect = if k.is_multiple_of(2) { None } else { Some(EFFECTS[(k / 2) % EFFECTS.len()]) };
     let settings = Settings::new().with_rtol(1e-10).expect("a valid tolerance");
     for redraws in 0.. {
         let mut d = draw_once(&mut rng, effect, longest);
@@ -359,12 +359,12 @@ pub fn identify_scored(
                         "{nm:8} {:12.6} ± {:10.3e}  truth {:12.6}  equation error {:12.6}",
                         f.params[i],
                         f.stderr[i],
-                        truth(&d, None)[i],
+                        truth(d, None)[i],
                         id.equation_error.params[i]
                     );
                 }
             }
-            score(&d, &tr, &id)
+            score(d, tr, &id)
         }
         Err(e) => Outcome { error: Some(e.to_string()), ..Outcome::default() },
     };
