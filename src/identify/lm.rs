@@ -146,15 +146,21 @@ impl LevenbergMarquardt {
 /// this is a step the damping cut short).
 const DECREMENT_SLACK: f64 = 100.0;
 
-/// `g' (J'J)^-1 g / 2`, with a relative ridge of 1e-12 on the scaled diagonal where
-/// J'J is singular.
+/// `g' (J'J)^-1 g / 2`, with a ridge of [`DECREMENT_RIDGE`] on the diagonal: a direction
+/// whose curvature is below that share of the diagonal's is one where a Jacobian of
+/// finite differences (relative error about the square root of the simulator's
+/// tolerance, squared in J'J) tells nothing, and its noise would otherwise count as a
+/// gain still to make.
 fn newton_decrement(jtj: &DMatrix<f64>, g: &DVector<f64>, diag: &DVector<f64>) -> f64 {
     let mut a = jtj.clone();
     for i in 0..a.nrows() {
-        a[(i, i)] += 1e-12 * diag[i];
+        a[(i, i)] += DECREMENT_RIDGE * diag[i];
     }
     a.cholesky().map_or(f64::INFINITY, |c| 0.5 * g.dot(&c.solve(g)))
 }
+
+/// The ridge of [`newton_decrement`], relative to the diagonal of J'J.
+const DECREMENT_RIDGE: f64 = 1e-4;
 
 fn half_sq(r: &DVector<f64>) -> f64 {
     0.5 * r.norm_squared()
