@@ -1,4 +1,4 @@
-//! Detection sweep (issue 4): how often the diagnosis names the right effect against the
+//! Detection sweep: how often the diagnosis names the right effect against the
 //! effect's size, at the fixtures' noise, and how often it names one on recordings
 //! without any (the false-alarm rate).
 //!

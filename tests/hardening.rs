@@ -1,4 +1,4 @@
-//! What a lab can throw at the command line (issue 6): a run killed mid-way leaves the
+//! What a lab can throw at the command line: a run killed mid-way leaves the
 //! previous report as it was and no half file; an output never overwrites an input.
 
 use std::collections::BTreeMap;

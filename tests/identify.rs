@@ -77,7 +77,7 @@ fn belt_backwards_recovers_t_plus_and_mu0() {
     assert!(id.warnings.iter().any(|w| w.starts_with("T- is not identified")), "{:?}", id.warnings);
 }
 
-/// Both directions fitted jointly (issues 3 and 7): statics, Tinf_n and mu0 within 1 %,
+/// Both directions fitted jointly: statics, Tinf_n and mu0 within 1 %,
 /// t1, t2 and the slope within 5 %, the cost at the noise floor, and the short-horizon
 /// error of x at least halved against the equation-error stage.
 #[test]

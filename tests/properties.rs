@@ -1,4 +1,4 @@
-//! Property tests of the simulator on random valid models (issue 6): every run either
+//! Property tests of the simulator on random valid models: every run either
 //! finishes with the energy balance held and the switchings consistent, or stops with
 //! a message naming the time and the state. Never a panic or a hang.
 
@@ -152,7 +152,7 @@ fn a_brief_excursion_past_the_static_friction_breaks_away() {
     }
 }
 
-/// Short random recordings through identify (issue 6): a model or an error, never a
+/// Short random recordings through identify: a model or an error, never a
 /// panic, each within a minute. Of 32 cases about half run the whole pipeline to a
 /// model; the rest are refused (too short for the derivative window, no stick phase,
 /// one branch without slip samples). Without the diagnosis: a 566-sample recording at 10 Hz

@@ -1,4 +1,4 @@
-//! The residuals of a model, each where the model says something exact (issue 4):
+//! The residuals of a model, each where the model says something exact:
 //! friction in slip, breakaway forces, the angle-body equation, and the block's motion
 //! in stick against the belt.
 //!

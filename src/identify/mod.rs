@@ -39,7 +39,7 @@ pub struct Options {
     pub recordings: Vec<PathBuf>,
     pub rig: PathBuf,
     pub stage: Stage,
-    /// Trace the residual to a missing effect (issue 4); on by default on the command line.
+    /// Trace the residual to a missing effect ; on by default on the command line.
     pub diagnose: bool,
 }
 

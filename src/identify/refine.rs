@@ -960,11 +960,6 @@ fn choose_start<'a>(
         .filter(|(c, _)| c.is_finite())
         .collect();
     ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
-    if std::env::var("FRICTIONID_DEBUG").is_ok() {
-        for (c, p) in &ranked {
-            eprintln!("start rough {c:.4}: {p:.4?}");
-        }
-    }
     match ranked.first() {
         None => return Ok(start.to_vec()),
         Some((c, p)) if at_noise_floor(*c, samples) => return Ok(p.clone()),
@@ -985,11 +980,6 @@ fn choose_start<'a>(
         round.push(fit);
     }
     round.sort_by(|a, b| a.0.total_cmp(&b.0));
-    if std::env::var("FRICTIONID_DEBUG").is_ok() {
-        for (c, p) in &round {
-            eprintln!("first round {:.4}: {p:.4?}", c / (2.0 * samples as f64));
-        }
-    }
     let mut best: Option<(f64, Vec<f64>)> = None;
     for (_, p) in round.into_iter().take(KEEP) {
         let fit = short(p, 10)?;
