@@ -66,6 +66,10 @@ pub struct SimulateSummary {
     pub written: Vec<PathBuf>,
 }
 
+/// Peak memory per output sample of `simulate`: the trajectory (seven doubles and the
+/// integrator's events) and its CSV text (about 25 bytes a field), with a margin.
+const SIMULATE_BYTES_PER_SAMPLE: f64 = 400.0;
+
 /// Load the model a `simulate` run asks for.
 pub fn load_model(opts: &SimulateOptions) -> Result<ModelFile> {
     match (&opts.model, &opts.preset) {
@@ -91,11 +95,22 @@ pub fn simulate(opts: &SimulateOptions, progress: impl FnMut(f64, f64)) -> Resul
         return Err(Error::Usage(format!("--rate must be positive, got {rate}")));
     }
     // The run is held in memory (about 80 bytes a sample) and written as text.
-    if duration * rate > 2e7 {
+    let samples = duration * rate;
+    if samples > 2e7 {
         return Err(Error::Usage(format!(
-            "{} output samples requested (duration {duration} s at {rate} Hz); the limit is 2e7",
-            duration * rate
+            "{samples} output samples requested (duration {duration} s at {rate} Hz); the limit is 2e7"
         )));
+    }
+    if let Some(free) = io::available_memory() {
+        let need = samples * SIMULATE_BYTES_PER_SAMPLE;
+        if need > free as f64 {
+            return Err(Error::Usage(format!(
+                "{samples:.0} output samples need about {:.2} GB, more than the {:.2} GB this process can get \
+                 (free memory and its address-space limit): shorten the run or lower the rate",
+                need / 1e9,
+                free as f64 / 1e9
+            )));
+        }
     }
     let mut settings = Settings::new();
     if let Some(r) = opts.rtol {
@@ -116,6 +131,7 @@ pub fn simulate(opts: &SimulateOptions, progress: impl FnMut(f64, f64)) -> Resul
     };
     for out in opts.out.iter().chain(plot_path.iter()) {
         io::check_not_input(out, &inputs)?;
+        io::check_output(out)?;
     }
     let mut progress = progress;
     let mut written = Vec::new();
@@ -277,19 +293,22 @@ pub enum MethodArg {
     OutputError,
 }
 
-/// `out` must name a folder (or nothing yet), and neither it nor any of the report's
-/// `files` in it may be one of the inputs.
-fn check_report_folder(out: &Path, recordings: &[PathBuf], others: &[&Path], files: &[&str]) -> Result<()> {
-    let mut inputs: Vec<&Path> = recordings.iter().map(|p| p.as_path()).collect();
-    inputs.extend_from_slice(others);
-    io::check_not_input(out, &inputs)?;
-    if out.exists() && !out.is_dir() {
-        return Err(Error::Usage(format!("--out {} is a file; it must name a report folder", out.display())));
+/// Stage the report folder `out` before any work: it must not be an input nor hold
+/// one (the report replaces the folder whole).
+fn stage_report(out: &Path, inputs: &[&Path]) -> Result<report::Folder> {
+    io::check_not_input(out, inputs)?;
+    if let Ok(o) = std::fs::canonicalize(out) {
+        for i in inputs {
+            if std::fs::canonicalize(i).is_ok_and(|i| i.starts_with(&o)) {
+                return Err(Error::Usage(format!(
+                    "--out {} holds the input {}; a report replaces its folder whole: give another folder",
+                    out.display(),
+                    i.display()
+                )));
+            }
+        }
     }
-    for name in files {
-        io::check_not_input(&out.join(name), &inputs)?;
-    }
-    Ok(())
+    report::Folder::new(out)
 }
 
 /// Run `identify` and write its report.
@@ -297,28 +316,39 @@ pub fn identify(
     opts: &IdentifyOptions,
     progress: &mut dyn FnMut(&str),
 ) -> Result<crate::report::identify::Written> {
-    check_report_folder(&opts.out, &opts.recordings, &[&opts.rig], &crate::report::identify::FILES)?;
-    if let io::rig::AnyRig::DrivenMass(rig) = io::rig::read_any_rig(&opts.rig)? {
-        let id =
-            crate::identify::driven::identify_driven(&opts.recordings, &rig, !opts.no_diagnose, progress)?;
-        progress("writing the report");
-        return crate::report::driven::write(&opts.out, &id);
-    }
+    io::check_distinct(&opts.recordings)?;
+    let mut inputs: Vec<&Path> = opts.recordings.iter().map(|p| p.as_path()).collect();
+    inputs.push(&opts.rig);
+    let folder = stage_report(&opts.out, &inputs)?;
+    let rig = match io::rig::read_any_rig(&opts.rig)? {
+        io::rig::AnyRig::DrivenMass(rig) => {
+            let id = crate::identify::driven::identify_driven(
+                &opts.recordings,
+                &rig,
+                !opts.no_diagnose,
+                progress,
+            )?;
+            progress("writing the report");
+            return crate::report::driven::write(folder, &id);
+        }
+        io::rig::AnyRig::Belt(rig) => rig,
+    };
     let stage = match opts.method {
         MethodArg::EquationError => crate::identify::Stage::EquationError,
         MethodArg::OutputError => crate::identify::Stage::OutputError,
     };
-    let id = crate::identify::identify(
+    let id = crate::identify::identify_with(
         &crate::identify::Options {
             recordings: opts.recordings.clone(),
             rig: opts.rig.clone(),
             stage,
             diagnose: !opts.no_diagnose,
         },
+        rig,
         progress,
     )?;
     progress("writing the report");
-    crate::report::identify::write(&opts.out, &id)
+    crate::report::identify::write(folder, &id)
 }
 
 /// Options of `frictionid validate` (also its command-line arguments).
@@ -345,18 +375,10 @@ pub fn validate(
     let mut inputs: Vec<&Path> = opts.recordings.iter().map(|p| p.as_path()).collect();
     inputs.push(&opts.rig);
     inputs.push(&opts.model);
-    io::check_not_input(&opts.out, &inputs)?;
-    if opts.out.exists() && !opts.out.is_dir() {
-        return Err(Error::Usage(format!(
-            "--out {} is a file; it must name a report folder",
-            opts.out.display()
-        )));
-    }
-    for name in ["summary.json", "report.md"] {
-        io::check_not_input(&opts.out.join(name), &inputs)?;
-    }
+    io::check_distinct(&opts.recordings)?;
+    let folder = stage_report(&opts.out, &inputs)?;
     let mf = model::read_model(&opts.model)?;
     let scored = crate::identify::score::score(&mf, &opts.model, &opts.recordings, &opts.rig, progress)?;
     progress("writing the report");
-    report::validate::write(&opts.out, &scored, &opts.model)
+    report::validate::write(folder, &scored, &opts.model)
 }

@@ -107,3 +107,217 @@ fn an_output_never_overwrites_an_input() {
     assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(snapshot(&d) == before, "an input changed");
 }
+
+fn stderr_of(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn fixture(name: &str) -> PathBuf {
+    root().join("fixtures/models").join(name)
+}
+
+/// `simulate --out` or `--plot` naming a FIFO or a symbolic link: refused up front with
+/// exit 2, the node left as it was (a rename over it would replace it with a file).
+#[test]
+fn an_output_that_is_not_a_regular_file_is_refused() {
+    let d = scratch("nodes");
+    let fifo = d.join("fifo");
+    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    let target = d.join("target.csv");
+    std::fs::write(&target, "kept").unwrap();
+    let link = d.join("link.csv");
+    std::os::unix::fs::symlink(&target, &link).unwrap();
+    for (flag, path) in [("--out", &fifo), ("--plot", &fifo), ("--out", &link)] {
+        let o = bin()
+            .args(["simulate", "--preset", "paper", "--duration", "1", flag])
+            .arg(path)
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2), "{flag} {}: {}", path.display(), stderr_of(&o));
+        assert!(stderr_of(&o).contains("refusing to write"), "{}", stderr_of(&o));
+    }
+    let meta = std::fs::symlink_metadata(&fifo).unwrap();
+    assert!(std::os::unix::fs::FileTypeExt::is_fifo(&meta.file_type()), "the FIFO was replaced");
+    assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink(), "the link was replaced");
+    assert_eq!(std::fs::read_to_string(&target).unwrap(), "kept");
+}
+
+/// A run into an earlier report replaces it whole: a figure the new run does not write
+/// is gone, and no staging folder is left beside it; a staging folder a killed run left
+/// (a process id no longer alive) is removed by the next run.
+#[test]
+fn a_report_replaces_the_previous_one_whole() {
+    let d = scratch("whole");
+    let out = d.join("report");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("model.toml"), "old").unwrap();
+    std::fs::write(out.join("old_time.png"), "old").unwrap();
+    let stale = d.join(".report.4194303.tmp");
+    std::fs::create_dir_all(&stale).unwrap();
+    std::fs::write(stale.join("model.toml"), "half").unwrap();
+    let o = identify_cmd("si_pos_noisy.csv", &out)
+        .args(["--no-diagnose", "--method", "equation-error"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr_of(&o));
+    let after = snapshot(&out);
+    assert!(!after.contains_key("old_time.png"), "a file of the previous report is left: {:?}", after.keys());
+    assert!(after["model.toml"] != b"old", "model.toml was not replaced");
+    let beside: Vec<String> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(beside, vec!["report".to_string()], "left beside the report");
+}
+
+/// A run that fails (a broken recording) leaves the previous report byte for byte and
+/// nothing beside it; an unwritable `--out` fails before any work.
+#[test]
+fn a_failed_run_leaves_the_previous_report_and_no_stray_file() {
+    let d = scratch("failed");
+    let out = d.join("report");
+    let o = identify_cmd("si_pos_noisy.csv", &out)
+        .args(["--no-diagnose", "--method", "equation-error"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr_of(&o));
+    let before = snapshot(&out);
+    let broken = d.join("si_pos_noisy.csv");
+    std::fs::write(&broken, "t,x,phi\n0,0,0\n0.001,zz,0\n").unwrap();
+    let o = bin()
+        .arg("identify")
+        .arg(&broken)
+        .arg("--rig")
+        .arg(fixture("si_rig.toml"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", stderr_of(&o));
+    assert!(snapshot(&out) == before, "the previous report changed");
+    let beside: Vec<String> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(beside.len(), 2, "left beside the report: {beside:?}");
+    // A folder that cannot be written: refused at once, not after the fit.
+    let locked = d.join("locked");
+    std::fs::create_dir_all(&locked).unwrap();
+    let mut perm = std::fs::metadata(&locked).unwrap().permissions();
+    std::os::unix::fs::PermissionsExt::set_mode(&mut perm, 0o500);
+    std::fs::set_permissions(&locked, perm).unwrap();
+    let t = std::time::Instant::now();
+    let o = identify_cmd("si_pos_noisy.csv", &locked.join("report")).output().unwrap();
+    // (As root the folder is writable after all, and the run succeeds.)
+    if !o.status.success() {
+        assert_eq!(o.status.code(), Some(1), "{}", stderr_of(&o));
+        assert!(
+            t.elapsed() < Duration::from_secs(2),
+            "the unwritable --out was found after {:?}",
+            t.elapsed()
+        );
+    }
+}
+
+/// An `--out` that holds something a report does not write (the current folder with the
+/// recordings in it) is refused: a report replaces its folder whole.
+#[test]
+fn an_out_folder_holding_other_files_is_refused() {
+    let d = scratch("holding");
+    let rec = d.join("a.csv");
+    std::fs::copy(fixture("si_pos_noisy.csv"), &rec).unwrap();
+    std::fs::write(d.join("a_time.png"), "a figure of the user's").unwrap();
+    let rig = d.join("rig.toml");
+    std::fs::write(
+        &rig,
+        std::fs::read_to_string(fixture("si_rig.toml")).unwrap() + "\n[recordings.\"a.csv\"]\nv_b = 0.13\n",
+    )
+    .unwrap();
+    let before = snapshot(&d);
+    let o = bin()
+        .arg("identify")
+        .arg(&rec)
+        .arg("--rig")
+        .arg(&rig)
+        .arg("--out")
+        .arg(".")
+        .current_dir(&d)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr_of(&o));
+    assert!(snapshot(&d) == before, "a file of the folder changed");
+}
+
+/// The same recording twice (the same path, a `./` alias, a symbolic link) or two
+/// recordings whose figures would share a name: refused with exit 2.
+#[test]
+fn a_recording_given_twice_is_refused() {
+    let d = scratch("twice");
+    let rec = d.join("si_pos_noisy.csv");
+    std::fs::copy(fixture("si_pos_noisy.csv"), &rec).unwrap();
+    std::os::unix::fs::symlink(&rec, d.join("link.csv")).unwrap();
+    std::fs::copy(fixture("si_pos_noisy.csv"), d.join("si_pos_noisy.tsv")).unwrap();
+    for second in ["si_pos_noisy.csv", "./si_pos_noisy.csv", "link.csv", "si_pos_noisy.tsv"] {
+        let o = bin()
+            .args(["identify", "si_pos_noisy.csv", second, "--rig"])
+            .arg(fixture("si_rig.toml"))
+            .args(["--out", "report"])
+            .current_dir(&d)
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2), "{second}: {}", stderr_of(&o));
+        assert!(
+            stderr_of(&o).contains("same file") || stderr_of(&o).contains("share the name"),
+            "{}",
+            stderr_of(&o)
+        );
+    }
+}
+
+/// A rig whose fastest mode the sampling cannot resolve (k1 = 1e12, m = 1e-12) is
+/// refused at once, with the frequencies, naming the rig file.
+#[test]
+fn a_rig_faster_than_its_sampling_is_refused_up_front() {
+    let d = scratch("stiff");
+    let text = std::fs::read_to_string(fixture("si_rig.toml")).unwrap();
+    for (from, to) in [("k1 = 300.0", "k1 = 1e12"), ("m = 0.6", "m = 1e-12")] {
+        let rig = d.join("rig.toml");
+        std::fs::write(&rig, text.replace(from, to)).unwrap();
+        let t = std::time::Instant::now();
+        let o = bin()
+            .arg("identify")
+            .arg(fixture("si_pos_noisy.csv"))
+            .arg("--rig")
+            .arg(&rig)
+            .arg("--out")
+            .arg(d.join("report"))
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(1), "{to}: {}", stderr_of(&o));
+        let e = stderr_of(&o);
+        assert!(e.contains("rig.toml") && e.contains("fastest mode"), "{e}");
+        assert!(t.elapsed() < Duration::from_secs(5), "{to}: refused after {:?}", t.elapsed());
+        assert!(!d.join("report").exists());
+    }
+}
+
+/// `simulate` asking for more memory than the address-space limit leaves: refused up
+/// front with the sizes, not aborted by a failed allocation.
+#[test]
+fn a_simulation_beyond_the_address_space_limit_is_refused() {
+    use std::os::unix::process::CommandExt;
+    let mut c = bin();
+    c.args(["simulate", "--preset", "paper", "--duration", "2e4", "--rate", "1000", "--no-plot", "--out"])
+        .arg(scratch("limit").join("run.csv"));
+    // SAFETY: setrlimit only, between fork and exec.
+    unsafe {
+        c.pre_exec(|| {
+            let lim = libc::rlimit { rlim_cur: 1 << 30, rlim_max: 1 << 30 };
+            libc::setrlimit(libc::RLIMIT_AS, &lim);
+            Ok(())
+        });
+    }
+    let o = c.output().unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr_of(&o));
+    assert!(stderr_of(&o).contains("GB"), "{}", stderr_of(&o));
+}

@@ -350,6 +350,16 @@ pub fn identify_scored(
                         "refinement: {} segments, cost per sample {:.4} -> {:.4} in {} iterations",
                         r.segments, r.cost_per_sample_before, r.cost_per_sample, r.fit.iterations
                     );
+                    let settings = frictionid::identify::sim_settings();
+                    let fitted = frictionid::identify::belt_model(&d.model.rig, &r.fit.params);
+                    // The segments where the fit and the truth differ most.
+                    let a = r.segment_costs(&fitted, &settings);
+                    let b = r.segment_costs(&d.model, &settings);
+                    for (k, (x, y)) in a.iter().zip(&b).enumerate() {
+                        if *x > 3.0 * y || *y > 3.0 * x {
+                            eprintln!("segment {k}: squared residual fitted {x:.1}, truth {y:.1}");
+                        }
+                    }
                 }
                 let f = id.final_fit();
                 for (i, nm) in

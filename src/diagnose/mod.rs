@@ -137,7 +137,7 @@ impl Family<'_> {
 fn space<'a>(
     effect: Option<&dyn Effect>,
     dt: f64,
-    speeds: (f64, f64),
+    speeds: refine::Ranges,
     base: &Params,
     identified: &[bool; 9],
     start: &[f64],
@@ -224,7 +224,7 @@ fn round(
 ) -> Result<(Round, Chosen)> {
     let lib = library();
     let dt = signals[0].dt;
-    let speeds = refine::speed_range(signals);
+    let speeds = refine::ranges(signals);
     let mut model = belt_model(rig, base);
     if let Some((e, v)) = base_effect {
         e.apply(&mut model, v);
@@ -584,10 +584,10 @@ pub fn diagnose(
     // as stuck, no slip sample can move it, and it is held (raised only as far as the
     // slip samples cannot tell, see `space`).
     let [pos, neg] = refine::branch_support(signals, identified);
-    let speeds = refine::speed_range(signals);
+    let speeds = refine::ranges(signals);
     let free: &[bool; 9] = &std::array::from_fn(|i| {
         let exercised = i == 8 || (i < 3 && pos) || ((3..8).contains(&i) && neg);
-        let unresolved = [2, 6, 7].contains(&i) && base[i] < speeds.0;
+        let unresolved = [2, 6, 7].contains(&i) && base[i] < speeds.floor;
         identified[i] || (exercised && !unresolved)
     });
     let (first, chosen) = round(rig, signals, None, base, unrefined, free, refined, settings)?;
@@ -696,15 +696,7 @@ mod tests {
         let fit_within = |iters: u64| {
             refine::fit_output_error(
                 &segs,
-                space(
-                    Some(e),
-                    signals[0].dt,
-                    refine::speed_range(&signals),
-                    &base,
-                    &free,
-                    &[0.15, 0.05],
-                    &build,
-                ),
+                space(Some(e), signals[0].dt, refine::ranges(&signals), &base, &free, &[0.15, 0.05], &build),
                 &settings,
                 &refine::Until::converged(iters),
                 None,

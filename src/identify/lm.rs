@@ -159,6 +159,12 @@ fn newton_decrement(jtj: &DMatrix<f64>, g: &DVector<f64>, diag: &DVector<f64>) -
     a.cholesky().map_or(f64::INFINITY, |c| 0.5 * g.dot(&c.solve(g)))
 }
 
+/// The gain ratio above which an accepted step is extended ([`LevenbergMarquardt`]).
+const EXTEND: f64 = 1.25;
+
+/// The longest an extended step may grow, in multiples of the step solved.
+const MAX_EXTENSION: f64 = 8.0;
+
 /// The ridge of [`newton_decrement`], relative to the diagonal of J'J.
 const DECREMENT_RIDGE: f64 = 1e-4;
 
@@ -235,11 +241,25 @@ where
                 self.converged = Some(if trial == 0 { "predicted" } else { "no decrease" });
                 return Ok((state, None));
             }
-            let p_new = &p + &h;
-            let r_new = problem.apply(&p_new)?;
-            let cost_new = half_sq(&r_new);
+            let mut p_new = &p + &h;
+            let mut r_new = problem.apply(&p_new)?;
+            let mut cost_new = half_sq(&r_new);
             let rho = if predicted > 0.0 { (cost - cost_new) / predicted } else { -1.0 };
             if cost_new.is_finite() && rho > 0.0 {
+                // A step that gained more than its model predicted is short of where the
+                // cost turns up (a valley that curves away from the linearization), and
+                // is doubled while that keeps lowering the cost.
+                let mut scale = 2.0;
+                while rho > EXTEND && scale <= MAX_EXTENSION {
+                    let p_try = &p + &h * scale;
+                    let r_try = problem.apply(&p_try)?;
+                    let c = half_sq(&r_try);
+                    if !(c < cost_new) {
+                        break;
+                    }
+                    (p_new, r_new, cost_new) = (p_try, r_try, c);
+                    scale *= 2.0;
+                }
                 self.lambda *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
                 self.nu = 2.0;
                 // A step that gained little ends the fit only where the quadratic model

@@ -141,19 +141,11 @@ pub fn all_observations(signals: &[Signals], rig: &crate::model::BeltRig) -> Vec
 /// static to static, kinetic to kinetic. Its static value still bounds every stick
 /// phase from the other side, so it is raised, if needed, to 10 % above the largest
 /// force the recordings held in stick against it: the data say it is at least that.
-fn mirror_missing(fit: &mut Fit, signals: &[Signals], rig: &crate::model::BeltRig) {
+fn mirror_missing(fit: &mut Fit, signals: &[Signals]) {
     let mu0 = fit.params[8];
     // The largest force held in stick towards v_rel < 0 (upper limit, T-) and > 0 (T+).
-    let held = |sign: f64| {
-        signals
-            .iter()
-            .flat_map(|s| {
-                s.sticks
-                    .iter()
-                    .flat_map(move |&(a, b)| (a..b).map(move |i| -sign * s.f[i] - mu0 * s.dn(rig, i)))
-            })
-            .fold(0.0f64, f64::max)
-    };
+    let held_forces: Vec<(f64, f64)> = signals.iter().flat_map(stick::held_forces).collect();
+    let held = |sign: f64| held_forces.iter().map(|&(f, dn)| -sign * f - mu0 * dn).fold(0.0f64, f64::max);
     let [pos, neg] = branches_identified(&fit.identified);
     let p = &mut fit.params;
     if !pos && neg {
@@ -206,6 +198,7 @@ pub fn load_signals(
     for path in paths {
         progress(&format!("loading {}", path.display()));
         let rec = rig::load_recording(path, rig)?;
+        resolvable(rig, &rec)?;
         let sig = reconstruct::reconstruct(&rec, rig)?;
         if sig.sticks.is_empty() {
             return Err(Error::Input(InputError {
@@ -235,6 +228,43 @@ pub fn load_signals(
     Ok(signals)
 }
 
+/// Samples a period of the rig's fastest mode needs at least for a recording to show it.
+const SAMPLES_PER_PERIOD: f64 = 4.0;
+
+/// A rig whose time scales the recording cannot show is refused before any fit: its
+/// fastest mode's period below [`SAMPLES_PER_PERIOD`] samples (a stiff spring or a light
+/// body typed wrong: each simulation would take billions of steps), or its slowest body's
+/// longer than the recording.
+fn resolvable(rig: &RigFile, rec: &crate::io::rig::Recording) -> Result<()> {
+    let r = &rig.rig;
+    let rate = 1.0 / rec.dt;
+    let duration = rec.dt * rec.len().saturating_sub(1) as f64;
+    let fastest = r.fastest_frequency();
+    let block = ((r.k1 + r.k2) / r.m).sqrt() / std::f64::consts::TAU;
+    let angle = ((r.k2 + r.k3) / r.big_m()).sqrt() / std::f64::consts::TAU;
+    let slowest = block.min(angle);
+    let problem = if !(fastest.is_finite() && fastest * SAMPLES_PER_PERIOD <= rate) {
+        format!(
+            "the rig's fastest mode, {fastest:.4e} Hz, is beyond what sampling at {rate} Hz resolves \
+             (at least {SAMPLES_PER_PERIOD} samples a period)"
+        )
+    } else if !(slowest * duration >= 1.0) {
+        format!("the rig's slowest body, at {slowest:.4e} Hz, completes no period in the recording's {duration} s")
+    } else {
+        return Ok(());
+    };
+    Err(Error::Input(InputError {
+        file: rig.file.clone(),
+        line: None,
+        field: None,
+        message: format!(
+            "{problem}: check k1, k2, k3, m and J (block {block:.4e} Hz, angle body {angle:.4e} Hz, on their own springs) \
+             for {}",
+            rec.file
+        ),
+    }))
+}
+
 /// How far beyond a recording's own scales a fitted value may lie before it is refused
 /// as absurd: a friction level a thousand times the largest spring force the rig held,
 /// a velocity constant a thousand times the fastest slip, a mu0 whose dN term would be.
@@ -244,10 +274,7 @@ const ABSURD: f64 = 1e3;
 /// physical scales; otherwise an error naming the parameter, its value and the scale
 /// (a fit that ran away must not be written as a model).
 fn within_scales(p: &fit::Params, signals: &[Signals], rig: &crate::model::BeltRig) -> Result<()> {
-    let force = signals
-        .iter()
-        .map(|s| rig.k1 * s.x_scale + rig.k2 * (s.x_scale + s.y_scale) + rig.c1 * s.v_b.abs())
-        .fold(0.0, f64::max);
+    let force = signals.iter().map(Signals::force_scale).fold(0.0, f64::max);
     let speed = signals.iter().flat_map(|s| s.v_rel.iter().map(|v| v.abs())).fold(0.0, f64::max);
     let dn = signals.iter().map(|s| rig.k3 * s.y_scale + rig.c2 * s.v_b.abs()).fold(0.0, f64::max);
     for (i, name) in NAMES.iter().enumerate() {
@@ -291,7 +318,11 @@ const STARTS: usize = 8;
 
 /// Run identify on recordings of one rig.
 pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identified> {
-    let rig = rig::read_rig(&opts.rig)?;
+    identify_with(opts, rig::read_rig(&opts.rig)?, progress)
+}
+
+/// [`identify`] with the rig file read already (from `opts.rig`): each input is read once.
+pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str)) -> Result<Identified> {
     let inputs: Vec<&std::path::Path> = opts.recordings.iter().map(|p| p.as_path()).collect();
     let mut warnings = rig.unused_entries(&inputs);
     let signals = load_signals(&opts.recordings, &rig, progress)?;
@@ -301,7 +332,7 @@ pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identi
     let files = signals.iter().map(|s| s.file.as_str()).collect::<Vec<_>>().join(", ");
     let mut equation_error = fit::fit(&obs, &[1.0; 9])
         .map_err(|e| Error::Input(InputError { file: files, line: None, field: None, message: e }))?;
-    mirror_missing(&mut equation_error, &signals, &rig.rig);
+    mirror_missing(&mut equation_error, &signals);
     let settings = sim_settings();
     // The refinement starts from the equation-error values, except that a velocity
     // constant below the slowest slip the guarded samples saw is not something those
@@ -315,13 +346,13 @@ pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identi
     let u5 = slow.get(slow.len() / 20).copied();
     let prepared = |params: fit::Params| {
         let mut f = Fit { params, ..equation_error.clone() };
-        mirror_missing(&mut f, &signals, &rig.rig);
+        mirror_missing(&mut f, &signals);
         if branches_identified(&f.identified) == [true; 2] && (10 * np <= nn || 10 * nn <= np) {
             let mut mirrored = f.clone();
             for i in if 10 * np <= nn { 0..3 } else { 3..8 } {
                 mirrored.identified[i] = false;
             }
-            mirror_missing(&mut mirrored, &signals, &rig.rig);
+            mirror_missing(&mut mirrored, &signals);
             f.params = mirrored.params;
         }
         lift_levels(&mut f.params);
@@ -336,14 +367,20 @@ pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identi
     // Other starts from the equation-error grid, for the refinement to rank by its own
     // cost; these keep their constants below the slowest guarded slip (the motion sees
     // the slip near stick that the guarded samples leave out).
-    let alternatives: Vec<fit::Params> =
+    let mut alternatives: Vec<fit::Params> =
         fit::starts(&obs, &[1.0; 9], STARTS).into_iter().map(|p| prepared(p).params).collect();
+    // A branch seen in few samples is still seen: its own fit is a start too.
+    let mut own = equation_error.params;
+    lift_levels(&mut own);
+    if own != start.params {
+        alternatives.insert(0, own);
+    }
     let refined = match opts.stage {
         Stage::EquationError => None,
         Stage::OutputError => {
             progress("refining through the simulator (output error)");
             let mut r = refine::refine(&rig.rig, &signals, &start, &alternatives, &settings)?;
-            mirror_missing(&mut r.fit, &signals, &rig.rig);
+            mirror_missing(&mut r.fit, &signals);
             Some(r)
         }
     };
@@ -357,6 +394,20 @@ pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identi
         validations.push(validate::validate(&model, s, &settings));
     }
     for v in &validations {
+        if v.horizons == 0 {
+            let file =
+                signals.iter().find(|s| s.name == v.recording).map_or(String::new(), |s| s.file.clone());
+            return Err(Error::Input(InputError {
+                file,
+                line: None,
+                field: None,
+                message: format!(
+                    "the identified model cannot be simulated on this recording: all {} validation run(s) failed; \
+                     no model is written (check the rig's constants)",
+                    v.failed
+                ),
+            }));
+        }
         if v.failed > 0 {
             warnings.push(format!(
                 "{}: the simulator could not finish {} validation run(s) with this model",

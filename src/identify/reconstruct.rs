@@ -305,6 +305,13 @@ pub fn stick_phases(v_rel: &[f64], threshold: f64, min_len: usize) -> Vec<(usize
 }
 
 impl Signals {
+    /// The largest force the springs and damper can put on the block over this
+    /// recording [N]: the scale a friction level is judged against.
+    pub fn force_scale(&self) -> f64 {
+        let r = &self.rig;
+        r.k1 * self.x_scale + r.k2 * (self.x_scale + self.y_scale) + r.c1 * self.v_b.abs()
+    }
+
     /// Slip samples away from the stick phases by the guard band, with the sign of
     /// their slip: what the equation-error fit uses.
     pub fn slip_samples(&self) -> Vec<usize> {

@@ -78,12 +78,17 @@ impl Refined {
     /// there, and the better taken: a local solve from one start alone can end on
     /// another cycle for a model that did not walk there with the fit.
     pub fn cost_of(&self, model: &BeltModel, settings: &Settings) -> f64 {
+        let per = self.segment_costs(model, settings);
+        per.iter().sum::<f64>() / (2.0 * self.samples.max(1) as f64)
+    }
+
+    /// Squared scaled residual of each segment under `model` (as [`Refined::cost_of`]).
+    pub fn segment_costs(&self, model: &BeltModel, settings: &Settings) -> Vec<f64> {
         let own = evaluate_model(model, Vec::new(), &self.segs, settings, None);
         let from_fit = Rough { cost: f64::NAN, nuis: self.end.nuis.clone() };
         let warm = evaluate_model(model, Vec::new(), &self.segs, settings, Some(from_fit));
         let ssr = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>();
-        let total: f64 = own.residuals.iter().zip(&warm.residuals).map(|(a, b)| ssr(a).min(ssr(b))).sum();
-        total / (2.0 * own.samples.max(1) as f64)
+        own.residuals.iter().zip(&warm.residuals).map(|(a, b)| ssr(a).min(ssr(b))).collect()
     }
 }
 
@@ -437,7 +442,7 @@ struct Outer<'a> {
     /// The last point evaluated: the Jacobian that Levenberg-Marquardt asks for next is
     /// at the point it last accepted, which is the last it evaluated (no second solve,
     /// and residuals and Jacobian agree), and the fit's final evaluation is often there.
-    last: Mutex<Option<Evaluated>>,
+    last: Mutex<Vec<Evaluated>>,
     /// The last Jacobian and its point: a fit that ends on a step too small to take
     /// ends where it last asked for one, and the uncertainty needs it there again.
     last_jacobian: Mutex<Option<JacobianAt>>,
@@ -578,14 +583,16 @@ impl Outer<'_> {
     /// Every segment's nuisance solved at `z` and its residuals there (the last point's
     /// from the cache).
     fn evaluate(&self, z: &DVector<f64>) -> Evaluated {
-        if let Some(e) = self.last.lock().ok().and_then(|l| l.as_ref().filter(|e| &e.z == z).cloned()) {
+        if let Some(e) = self.last.lock().ok().and_then(|l| l.iter().find(|e| &e.z == z).cloned()) {
             return e;
         }
         let starts = self.nuis.lock().map(|v| v.clone()).unwrap_or_default();
         let (nuis, residuals) = solve_all(&self.model(z), self.segs, &starts, &self.settings);
         let e = Evaluated { z: z.clone(), nuis, residuals };
         if let Ok(mut last) = self.last.lock() {
-            *last = Some(e.clone());
+            // (The two latest: a step extended past the point accepted tries one beyond.)
+            last.truncate(1);
+            last.insert(0, e.clone());
         }
         e
     }
@@ -761,7 +768,7 @@ pub(crate) fn fit_output_error(
         segs,
         settings: settings.clone(),
         nuis: Mutex::new(nuis),
-        last: Mutex::new(last),
+        last: Mutex::new(last.into_iter().collect()),
         last_jacobian: Mutex::new(None),
         prefix,
         reused: std::sync::atomic::AtomicUsize::new(0),
@@ -927,6 +934,27 @@ const PROBE: usize = 16;
 /// Starts that go on from the first round of short fits on the probe cycles.
 const KEEP: usize = 3;
 
+/// About `n` of the segments, spread evenly over them, and among them at least a
+/// quarter of `n` (or all there are) of those that slip on each branch: a branch that
+/// only a few cycles exercise (the overshoot of a reversal) is otherwise left out, and
+/// its constants, free and uninformed there, go anywhere a fit on the few sends them.
+fn spread(segs: &[Segment], n: usize) -> Vec<Segment> {
+    let stride = (segs.len() / n.max(1)).max(1);
+    let mut picked: Vec<bool> = (0..segs.len()).map(|i| i % stride == 0).collect();
+    for branch in 0..2 {
+        let on: Vec<usize> = (0..segs.len()).filter(|&i| segs[i].slips[branch]).collect();
+        let want = (n / 4).max(1).min(on.len());
+        let have = on.iter().filter(|&&i| picked[i]).count();
+        if have < want {
+            let step = (on.len() / want).max(1);
+            for &i in on.iter().step_by(step).take(want - have) {
+                picked[i] = true;
+            }
+        }
+    }
+    segs.iter().zip(&picked).filter(|(_, &p)| p).map(|(s, _)| s.clone()).collect()
+}
+
 /// Whether a cost per scored sample is at the noise floor: within five standard
 /// deviations of a chi-square per sample over `samples` samples (two residuals each).
 pub(crate) fn at_noise_floor(cost: f64, samples: usize) -> bool {
@@ -952,7 +980,7 @@ fn choose_start<'a>(
     if alternatives.is_empty() {
         return Ok(start.to_vec());
     }
-    let probe: Vec<Segment> = segs.iter().step_by((segs.len() / PROBE).max(1)).cloned().collect();
+    let probe = spread(segs, PROBE);
     let samples: usize = probe.iter().map(|s| s.x.len()).sum();
     let mut ranked: Vec<(f64, Vec<f64>)> = std::iter::once(start)
         .chain(alternatives)
@@ -990,28 +1018,41 @@ fn choose_start<'a>(
     Ok(best.map_or_else(|| start.to_vec(), |b| b.1))
 }
 
-/// The base model's parameter space with `free` parameters: the velocity constants
-/// (vmax_p, t1, t2) stay within `speeds` ([`speed_range`]). Below its floor, the stick
-/// threshold, no slip sample sees the shape they give their branch, and a branch that
-/// falls over 1e-13 m/s makes every simulation stiff (seconds a cycle) for nothing; a
-/// free one starts at least at twice it. Far above the fastest slip an exponential is a
-/// straight line over the speeds reached (its constant and amplitude tell only their
-/// ratio, its offset joins Tinf_n's), so a constant that runs away there is stopped at
-/// the ceiling instead of growing without end. A held one is raised only as far as the
-/// slip samples cannot tell (vmax_p to the threshold, an exponential's constant to a
-/// tenth of it, e^-10 at the threshold).
+/// The base model's parameter space with `free` parameters, each within `ranges`.
+///
+/// The velocity constants (vmax_p, t1, t2) stay between the stick threshold and
+/// [`CEILING`] times the fastest slip. Below the threshold no slip sample sees the shape
+/// they give their branch, and a branch that falls over 1e-13 m/s makes every simulation
+/// stiff (seconds a cycle) for nothing; a free one starts at least at twice it. Far above
+/// the fastest slip an exponential is a straight line over the speeds reached (its
+/// constant and amplitude tell only their ratio, its offset joins Tinf_n's), so a
+/// constant that runs away there is stopped at the ceiling instead of growing without
+/// end. A held one is raised only as far as the slip samples cannot tell (vmax_p to the
+/// threshold, an exponential's constant to a tenth of it, e^-10 at the threshold).
+///
+/// The friction levels (Ts_p, Tmin_p, Tinf_n, A1, A2) stay below [`LEVELS`] times the
+/// largest spring force: a static limit above every force the springs apply never
+/// lets go, and any larger value does the same, so a level the few slips on a branch
+/// leave free stops there instead of running away.
 pub(crate) fn base_space<'a>(
     base: &Params,
     mut free: Vec<usize>,
-    (floor, ceiling): (f64, f64),
+    ranges: Ranges,
     build: &'a (dyn Fn(&[f64]) -> BeltModel + Sync),
 ) -> Space<'a> {
+    let Ranges { floor, ceiling, level } = ranges;
     let mut theta = base.to_vec();
     let mut transform = vec![Transform::Log; 9];
     for i in [2, 6, 7] {
         transform[i] = Transform::Between(floor, ceiling.max(4.0 * floor));
         let held = if i == 2 { floor } else { 0.1 * floor };
         theta[i] = theta[i].max(if free.contains(&i) { 2.0 * floor } else { held });
+    }
+    if level.is_finite() && level > 0.0 {
+        for i in [0, 1, 3, 4, 5] {
+            transform[i] = Transform::Between(0.0, level);
+            theta[i] = theta[i].min(0.5 * level);
+        }
     }
     free.sort_unstable();
     Space { theta, free, transform, build }
@@ -1022,14 +1063,28 @@ pub(crate) fn base_space<'a>(
 /// its amplitude.
 const CEILING: f64 = 100.0;
 
-/// The range of the velocity constants on these recordings: from the lowest stick
-/// threshold to [`CEILING`] times the fastest slip either way [m/s].
-pub(crate) fn speed_range(signals: &[Signals]) -> (f64, f64) {
+/// How many times the largest spring force a friction level may reach ([`base_space`]).
+const LEVELS: f64 = 10.0;
+
+/// Where the base parameters may go on a set of recordings ([`base_space`]).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Ranges {
+    /// The lowest stick threshold [m/s].
+    pub floor: f64,
+    /// [`CEILING`] times the fastest slip either way [m/s].
+    pub ceiling: f64,
+    /// [`LEVELS`] times the largest spring force [N].
+    pub level: f64,
+}
+
+/// The [`Ranges`] of these recordings.
+pub(crate) fn ranges(signals: &[Signals]) -> Ranges {
     let fastest = signals
         .iter()
         .flat_map(|s| s.slip_samples().into_iter().map(move |i| s.v_rel[i].abs()))
         .fold(0.0, f64::max);
-    (stick_threshold(signals), CEILING * fastest)
+    let force = signals.iter().map(Signals::force_scale).fold(0.0, f64::max);
+    Ranges { floor: stick_threshold(signals), ceiling: CEILING * fastest, level: LEVELS * force }
 }
 
 /// The lowest of the recordings' stick thresholds [m/s].
@@ -1058,7 +1113,7 @@ pub fn refine(
     }
     let (known, fastest) = (branch_support(signals, &start.identified), fastest_forward_slip(signals));
     let build = |p: &[f64]| belt_model(rig, p.try_into().expect("nine parameters"));
-    let speeds = speed_range(signals);
+    let speeds = ranges(signals);
     // Each start frees what it can move (a vmax_p it has below the fastest slip).
     let space = |theta: Vec<f64>| {
         let free = free_parameters(known, fastest, &theta);
@@ -1087,7 +1142,7 @@ pub fn refine(
     // iteration on all of them would travel the whole way.
     let stride = segs.len() / SUBSET;
     let (theta0, seed) = if stride >= 2 {
-        let subset: Vec<Segment> = segs.iter().step_by(stride).cloned().collect();
+        let subset = spread(&segs, segs.len() / stride);
         let until = Until { stderr: false, ..Until::converged(REFINE_ITERS) };
         let sub = fit_output_error(&subset, space(theta0), settings, &until, None).map_err(as_input)?;
         (sub.theta, None)

@@ -89,6 +89,26 @@ pub(crate) fn stuck_state(s: &Signals, a: usize, b: usize) -> Option<[f64; 3]> {
     Some(fit_motion(s, lo, b.min(end))?.at(s.t[a]))
 }
 
+/// The force held in stick, F_req of MODEL.md §1, and dN, over every stick phase of `s`
+/// (at 32 points of each, its smeared ends left out), from the stuck motion fitted to the
+/// raw positions: the low-passed force rings at every re-stick and breakaway, and a
+/// bound on a static limit read from its extremes is off by that ringing.
+pub(crate) fn held_forces(s: &Signals) -> Vec<(f64, f64)> {
+    let rig = &s.rig;
+    s.sticks
+        .iter()
+        .filter_map(|&(p, e)| {
+            let (_, lo, hi) = trimmed(s, p + (e - p) / 2)?;
+            let motion = fit_motion(s, lo, hi)?;
+            Some((0..=32).map(move |k| {
+                let [x, y, w] = motion.at(s.t[lo] + (s.t[hi] - s.t[lo]) * k as f64 / 32.0);
+                (rig.k1 * x + rig.k2 * (x - y) + rig.c1 * (s.v_b - w), rig.k3 * y + rig.c2 * w)
+            }))
+        })
+        .flatten()
+        .collect()
+}
+
 /// The change point `tc` in `d` (samples (t, d), zero on one side of it) that fits best:
 /// on the other side, `after` it or before it, d is `alpha (t - tc)^2 + beta (t - tc)^3`
 /// (a velocity that is continuous with a jump in its derivative), least squares in alpha

@@ -79,8 +79,12 @@ impl Score {
         self.sum2 += y * y;
         self.n += 1;
     }
+    /// NaN with nothing scored: a validation whose runs all failed says nothing.
     pub fn nrmse(&self) -> f64 {
-        let n = self.n.max(1) as f64;
+        if self.n == 0 {
+            return f64::NAN;
+        }
+        let n = self.n as f64;
         let spread = self.sum2 - self.sum * self.sum / n;
         (self.err2 / spread.max(f64::MIN_POSITIVE)).sqrt()
     }

@@ -1,6 +1,8 @@
 //! Files out: every output is written to a temporary name beside its target and renamed
-//! into place, so an interrupted run never leaves half a file, and no output may be one
-//! of the run's inputs.
+//! into place, so an interrupted run never leaves half a file; a report folder is staged
+//! whole and swapped into place in one rename ([`Staged`]). No output may be one of the
+//! run's inputs, and only regular files are replaced: a device, FIFO, socket or symbolic
+//! link as an output is refused.
 
 pub mod driven;
 pub mod rig;
@@ -10,8 +12,27 @@ use crate::error::{Error, Result};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+/// Refuse an output path that exists as anything but a regular file: renaming a
+/// temporary file over a device or a FIFO would replace the node (as root, destroy a
+/// system device), and over a symbolic link would replace the link, not its target.
+pub fn check_output(path: &Path) -> Result<()> {
+    let Ok(meta) = std::fs::symlink_metadata(path) else { return Ok(()) };
+    let kind = meta.file_type();
+    let what = if kind.is_symlink() {
+        "a symbolic link (give the path it points to)"
+    } else if kind.is_file() {
+        return Ok(());
+    } else if kind.is_dir() {
+        "a folder"
+    } else {
+        "not a regular file (a device, FIFO or socket)"
+    };
+    Err(Error::Usage(format!("refusing to write {}: it is {what}", path.display())))
+}
+
 /// Write `bytes` to `path` atomically (temporary file, then rename).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    check_output(path)?;
     let io = |source| Error::Io { path: path.to_path_buf(), source };
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(io)?;
@@ -32,6 +53,144 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 fn temp_name(path: &Path) -> PathBuf {
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     path.with_file_name(format!(".{name}.{}.tmp", std::process::id()))
+}
+
+/// Names a report folder holds; an existing `--out` with anything else in it is not an
+/// earlier report and is not replaced.
+fn is_report_file(name: &str) -> bool {
+    matches!(name, "model.toml" | "model_base.toml" | "summary.json" | "report.md") || name.ends_with(".png")
+}
+
+/// A report folder written as one unit: its files go into a fresh staging folder beside
+/// the target (`.NAME.PID.tmp`), and [`Staged::commit`] swaps the two in one rename
+/// (Linux `renameat2` with `RENAME_EXCHANGE`), the previous report then removed from the
+/// staging name. A run that fails or is killed before the swap leaves the previous report
+/// whole; its staging folder is removed when the `Staged` is dropped, or, after a kill,
+/// by the next run beside it.
+pub struct Staged {
+    target: PathBuf,
+    dir: PathBuf,
+    done: bool,
+}
+
+impl Staged {
+    /// Stage a report for `target`, a new folder or an earlier report: created before
+    /// any work, so an unwritable place is found at once.
+    pub fn new(target: &Path) -> Result<Staged> {
+        let usage = |m: String| Err(Error::Usage(m));
+        if let Ok(meta) = std::fs::symlink_metadata(target) {
+            if meta.file_type().is_symlink() {
+                return usage(format!(
+                    "--out {} is a symbolic link; give the folder it points to",
+                    target.display()
+                ));
+            }
+            if !meta.is_dir() {
+                return usage(format!("--out {} is a file; it must name a report folder", target.display()));
+            }
+            let io = |source| Error::Io { path: target.to_path_buf(), source };
+            for entry in std::fs::read_dir(target).map_err(io)? {
+                let entry = entry.map_err(io)?;
+                let name = entry.file_name().to_string_lossy().into_owned();
+                if !(is_report_file(&name) && entry.file_type().is_ok_and(|t| t.is_file())) {
+                    return usage(format!(
+                        "--out {} holds `{name}`, which is not a file a report writes: give a new folder or an earlier report's",
+                        target.display()
+                    ));
+                }
+            }
+        }
+        let absolute =
+            std::path::absolute(target).map_err(|source| Error::Io { path: target.to_path_buf(), source })?;
+        let (Some(parent), Some(name)) = (absolute.parent(), absolute.file_name()) else {
+            return usage(format!("--out {} cannot be a report folder", target.display()));
+        };
+        let name = name.to_string_lossy().into_owned();
+        let io = |source| Error::Io { path: parent.to_path_buf(), source };
+        std::fs::create_dir_all(parent).map_err(io)?;
+        remove_stale(parent, &name);
+        let dir = parent.join(format!(".{name}.{}.tmp", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir(&dir).map_err(|source| Error::Io { path: dir.clone(), source })?;
+        Ok(Staged { target: absolute, dir, done: false })
+    }
+
+    /// The staging folder the report's files are written into.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// Where a file of the staging folder ends up.
+    pub fn final_path(&self, staged: &Path) -> PathBuf {
+        staged.file_name().map_or_else(|| self.target.clone(), |n| self.target.join(n))
+    }
+
+    /// Put the staged report in place of the target in one rename.
+    pub fn commit(mut self) -> Result<()> {
+        let io = |source| Error::Io { path: self.target.clone(), source };
+        if std::fs::symlink_metadata(&self.target).is_err() {
+            std::fs::rename(&self.dir, &self.target).map_err(io)?;
+        } else if exchange(&self.dir, &self.target).is_ok() {
+            let _ = std::fs::remove_dir_all(&self.dir);
+        } else {
+            // A file system without the exchange: the old report steps aside first.
+            let old = self.dir.with_extension("old");
+            std::fs::rename(&self.target, &old).map_err(io)?;
+            if let Err(e) = std::fs::rename(&self.dir, &self.target) {
+                let _ = std::fs::rename(&old, &self.target);
+                return Err(io(e));
+            }
+            let _ = std::fs::remove_dir_all(&old);
+        }
+        self.done = true;
+        Ok(())
+    }
+}
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        if !self.done {
+            let _ = std::fs::remove_dir_all(&self.dir);
+        }
+    }
+}
+
+/// Swap two paths in one rename.
+#[cfg(target_os = "linux")]
+fn exchange(a: &Path, b: &Path) -> std::io::Result<()> {
+    use std::os::unix::ffi::OsStrExt;
+    let c = |p: &Path| std::ffi::CString::new(p.as_os_str().as_bytes()).map_err(std::io::Error::other);
+    let (ca, cb) = (c(a)?, c(b)?);
+    // SAFETY: two valid NUL-terminated paths, relative to the working directory.
+    let rc = unsafe {
+        libc::renameat2(libc::AT_FDCWD, ca.as_ptr(), libc::AT_FDCWD, cb.as_ptr(), libc::RENAME_EXCHANGE)
+    };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn exchange(_: &Path, _: &Path) -> std::io::Result<()> {
+    Err(std::io::Error::from(std::io::ErrorKind::Unsupported))
+}
+
+/// Remove the staging folders of report `name` in `parent` that runs no longer alive
+/// left behind (killed before their swap).
+fn remove_stale(parent: &Path, name: &str) {
+    let Ok(entries) = std::fs::read_dir(parent) else { return };
+    let prefix = format!(".{name}.");
+    for entry in entries.flatten() {
+        let file = entry.file_name().to_string_lossy().into_owned();
+        let Some(rest) = file.strip_prefix(&prefix) else { continue };
+        let Some(pid) = rest.strip_suffix(".tmp").or_else(|| rest.strip_suffix(".old")) else { continue };
+        let alive = pid.parse::<u32>().is_ok_and(|p| Path::new(&format!("/proc/{p}")).exists());
+        if pid.parse::<u32>().is_ok() && !alive {
+            let _ = std::fs::remove_dir_all(entry.path());
+        }
+    }
 }
 
 /// Refuse an output path that is one of the inputs.
@@ -125,12 +284,69 @@ pub fn read_table(path: &Path) -> Result<Table> {
 /// measured on 10^7 samples (README, Limits), with a margin for the refinement.
 pub const BYTES_PER_SAMPLE: u64 = 400;
 
-/// Memory the system can still give (Linux's MemAvailable), if it says.
-fn available_memory() -> Option<u64> {
-    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb * 1024)
+/// Memory this process can still get, if the system says: the lower of what the
+/// system can give (Linux's MemAvailable) and what is left of the process's
+/// address-space limit (`ulimit -v`) beyond the space it maps already.
+pub fn available_memory() -> Option<u64> {
+    let kb = |text: &str, key: &str| -> Option<u64> {
+        let line = text.lines().find(|l| l.starts_with(key))?;
+        Some(line.split_whitespace().nth(1)?.parse::<u64>().ok()? * 1024)
+    };
+    let free = std::fs::read_to_string("/proc/meminfo").ok().and_then(|t| kb(&t, "MemAvailable:"));
+    let left = address_space_limit().map(|limit| {
+        let mapped = std::fs::read_to_string("/proc/self/status").ok().and_then(|t| kb(&t, "VmSize:"));
+        limit.saturating_sub(mapped.unwrap_or(0))
+    });
+    match (free, left) {
+        (Some(a), Some(b)) => Some(a.min(b)),
+        (a, b) => a.or(b),
+    }
+}
+
+/// The process's address-space limit in bytes, if one is set.
+#[cfg(unix)]
+fn address_space_limit() -> Option<u64> {
+    let mut lim = libc::rlimit { rlim_cur: 0, rlim_max: 0 };
+    // SAFETY: getrlimit writes the struct it is given.
+    let rc = unsafe { libc::getrlimit(libc::RLIMIT_AS, &mut lim) };
+    (rc == 0 && lim.rlim_cur != libc::RLIM_INFINITY).then_some(lim.rlim_cur)
+}
+
+#[cfg(not(unix))]
+fn address_space_limit() -> Option<u64> {
+    None
+}
+
+/// Refuse two inputs that are one file (by any path: the same path twice, a `./` alias,
+/// a symbolic link): fitted twice, a recording would count double and its standard
+/// errors shrink by 1/sqrt(2). Recordings must also differ in their names (file name
+/// without extension), which name their figures.
+pub fn check_distinct(paths: &[PathBuf]) -> Result<()> {
+    let mut seen: Vec<(PathBuf, &Path)> = Vec::new();
+    for p in paths {
+        let canon = std::fs::canonicalize(p).unwrap_or_else(|_| p.clone());
+        if let Some((_, first)) = seen.iter().find(|(c, _)| *c == canon) {
+            return Err(Error::Usage(format!(
+                "{} and {} are the same file: give each recording once",
+                first.display(),
+                p.display()
+            )));
+        }
+        seen.push((canon, p));
+    }
+    for (i, a) in paths.iter().enumerate() {
+        for b in &paths[..i] {
+            if a.file_stem() == b.file_stem() {
+                return Err(Error::Usage(format!(
+                    "{} and {} share the name `{}`, which names each recording's figures: rename one",
+                    b.display(),
+                    a.display(),
+                    a.file_stem().unwrap_or_default().to_string_lossy()
+                )));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// A recording of `rows` rows must fit in `free` bytes at [`BYTES_PER_SAMPLE`]: past

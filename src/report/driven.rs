@@ -76,36 +76,35 @@ pub fn summary(id: &DrivenIdentified) -> serde_json::Value {
     })
 }
 
-/// Write the report folder.
-pub fn write(out: &Path, id: &DrivenIdentified) -> Result<Written> {
-    let mut folder = super::Folder::new(out);
-    let mut put = |name: &str, bytes: &[u8]| folder.put(name, bytes);
+/// Write the report into `folder` and put it in place.
+pub fn write(mut folder: super::Folder, id: &DrivenIdentified) -> Result<Written> {
     let header = format!(
         "# Identified by frictionid from {} (inverse-dynamic least squares).\n",
         id.signals.iter().map(|s| s.file.as_str()).collect::<Vec<_>>().join(", ")
     );
     let first = &id.signals[0];
-    put("model.toml", format!("{header}{}", to_toml(&idd::model_file(id.exported(), first))).as_bytes())?;
+    folder.put(
+        "model.toml",
+        format!("{header}{}", to_toml(&idd::model_file(id.exported(), first))).as_bytes(),
+    )?;
     if id.augmented().is_some() {
         let text = format!(
             "{header}# The base model, before the diagnosis added an effect.\n{}",
             to_toml(&idd::model_file(&id.base, first))
         );
-        put("model_base.toml", text.as_bytes())?;
+        folder.put("model_base.toml", text.as_bytes())?;
     }
     let summary = summary(id);
-    put("summary.json", serde_json::to_string_pretty(&summary).expect("json").as_bytes())?;
-    let mut figures = Vec::new();
+    folder.put("summary.json", serde_json::to_string_pretty(&summary).expect("json").as_bytes())?;
+    let out = folder.dir().to_path_buf();
     for (k, s) in id.signals.iter().enumerate() {
-        figures.push(force_figure(out, s, &id.base.model, id.augmented().map(|a| &a.model))?);
+        folder.add(force_figure(&out, s, &id.base.model, id.augmented().map(|a| &a.model))?);
         if let Some(l) = id.base_loops.get(k) {
-            figures.push(loop_figure(out, s, l, id.augmented_loops.get(k))?);
+            folder.add(loop_figure(&out, s, l, id.augmented_loops.get(k))?);
         }
     }
-    put("report.md", markdown(id).as_bytes())?;
-    let mut files = folder.files;
-    files.extend(figures);
-    Ok(Written { files, summary })
+    folder.put("report.md", markdown(id).as_bytes())?;
+    Ok(Written { files: folder.commit()?, summary })
 }
 
 /// A signal of one recording at the samples the fit uses.

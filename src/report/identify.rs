@@ -144,18 +144,16 @@ pub fn summary(id: &Identified) -> serde_json::Value {
     })
 }
 
-/// Write the report folder.
-pub fn write(out: &Path, id: &Identified) -> Result<Written> {
-    let mut folder = super::Folder::new(out);
-    let mut put = |name: &str, bytes: &[u8]| folder.put(name, bytes);
+/// Write the report into `folder` and put it in place.
+pub fn write(mut folder: super::Folder, id: &Identified) -> Result<Written> {
     let header = format!(
         "# Identified by frictionid from {} ({} stage).\n",
         id.signals.iter().map(|s| s.file.as_str()).collect::<Vec<_>>().join(", "),
         if id.refined.is_some() { "output-error" } else { "equation-error" }
     );
-    put("model.toml", format!("{header}{}", to_toml(id.exported())).as_bytes())?;
+    folder.put("model.toml", format!("{header}{}", to_toml(id.exported())).as_bytes())?;
     if id.augmented_model.is_some() {
-        put(
+        folder.put(
             "model_base.toml",
             format!(
                 "{header}# The base model, before the diagnosis added an effect.\n{}",
@@ -165,16 +163,16 @@ pub fn write(out: &Path, id: &Identified) -> Result<Written> {
         )?;
     }
     let summary = summary(id);
-    put("summary.json", serde_json::to_string_pretty(&summary).expect("json").as_bytes())?;
-    let mut figures = vec![friction_figure(out, id)?, residual_figure(out, id)?];
+    folder.put("summary.json", serde_json::to_string_pretty(&summary).expect("json").as_bytes())?;
+    let out = folder.dir().to_path_buf();
+    folder.add(friction_figure(&out, id)?);
+    folder.add(residual_figure(&out, id)?);
     for (s, v) in id.signals.iter().zip(&id.validations) {
-        figures.push(time_figure(out, s, v)?);
-        figures.push(phase_figure(out, s, v)?);
+        folder.add(time_figure(&out, s, v)?);
+        folder.add(phase_figure(&out, s, v)?);
     }
-    put("report.md", markdown(id, &summary).as_bytes())?;
-    let mut files = folder.files;
-    files.extend(figures);
-    Ok(Written { files, summary })
+    folder.put("report.md", markdown(id, &summary).as_bytes())?;
+    Ok(Written { files: folder.commit()?, summary })
 }
 
 fn markdown(id: &Identified, summary: &serde_json::Value) -> String {

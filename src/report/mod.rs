@@ -26,21 +26,38 @@ pub mod driven;
 pub mod identify;
 pub mod validate;
 
-/// A report folder: each file written atomically, the paths kept.
-pub struct Folder<'a> {
-    out: &'a Path,
-    pub files: Vec<std::path::PathBuf>,
+/// A report folder being written: staged whole beside its target and put in place by
+/// [`Folder::commit`] in one rename ([`crate::io::Staged`]), so a failed or killed run
+/// leaves the previous report as it was.
+pub struct Folder {
+    staged: crate::io::Staged,
+    files: Vec<std::path::PathBuf>,
 }
 
-impl<'a> Folder<'a> {
-    pub fn new(out: &'a Path) -> Self {
-        Folder { out, files: Vec::new() }
+impl Folder {
+    /// Stage a report for `out` (before any work: an unwritable `out` fails at once).
+    pub fn new(out: &Path) -> Result<Folder> {
+        Ok(Folder { staged: crate::io::Staged::new(out)?, files: Vec::new() })
+    }
+    /// Where the report's files are written until the commit.
+    pub fn dir(&self) -> &Path {
+        self.staged.dir()
     }
     pub fn put(&mut self, name: &str, bytes: &[u8]) -> Result<()> {
-        let p = self.out.join(name);
+        let p = self.dir().join(name);
         crate::io::write_atomic(&p, bytes)?;
         self.files.push(p);
         Ok(())
+    }
+    /// A file drawn into [`Folder::dir`] by its own writer.
+    pub fn add(&mut self, path: std::path::PathBuf) {
+        self.files.push(path);
+    }
+    /// Put the report in place; the paths of its files there.
+    pub fn commit(self) -> Result<Vec<std::path::PathBuf>> {
+        let files = self.files.iter().map(|f| self.staged.final_path(f)).collect();
+        self.staged.commit()?;
+        Ok(files)
     }
 }
 

@@ -70,26 +70,26 @@ fn model_of(sc: &Scored) -> Model {
     }
 }
 
-/// Write the report folder.
-pub fn write(out: &Path, sc: &Scored, model_path: &Path) -> Result<Written> {
-    let mut folder = Folder::new(out);
+/// Write the report into `folder` and put it in place.
+pub fn write(mut folder: Folder, sc: &Scored, model_path: &Path) -> Result<Written> {
     let summary = summary(sc, model_path);
     folder.put("summary.json", serde_json::to_string_pretty(&summary).expect("json").as_bytes())?;
+    let out = folder.dir().to_path_buf();
     let mut figures = Vec::new();
     match sc {
         Scored::Belt(b) => {
-            figures.push(super::identify::friction_curve(out, &b.signals, &b.model)?);
-            figures.push(super::identify::residual_panels(out, &b.signals, &b.model, None)?);
+            figures.push(super::identify::friction_curve(&out, &b.signals, &b.model)?);
+            figures.push(super::identify::residual_panels(&out, &b.signals, &b.model, None)?);
             for (s, v) in b.signals.iter().zip(&b.validations) {
-                figures.push(super::identify::time_figure(out, s, v)?);
-                figures.push(super::identify::phase_figure(out, s, v)?);
+                figures.push(super::identify::time_figure(&out, s, v)?);
+                figures.push(super::identify::phase_figure(&out, s, v)?);
             }
         }
         Scored::DrivenMass(d) => {
             for (k, s) in d.signals.iter().enumerate() {
-                figures.push(super::driven::force_figure(out, s, &d.model, None)?);
+                figures.push(super::driven::force_figure(&out, s, &d.model, None)?);
                 if let Some(l) = d.loops.get(k) {
-                    figures.push(super::driven::loop_figure(out, s, l, None)?);
+                    figures.push(super::driven::loop_figure(&out, s, l, None)?);
                 }
             }
         }
@@ -101,10 +101,11 @@ pub fn write(out: &Path, sc: &Scored, model_path: &Path) -> Result<Written> {
             md.push_str(&format!("![{0}]({0})\n\n", name.to_string_lossy()));
         }
     }
+    for f in figures {
+        folder.add(f);
+    }
     folder.put("report.md", md.as_bytes())?;
-    let mut files = folder.files;
-    files.extend(figures);
-    Ok(Written { files, summary })
+    Ok(Written { files: folder.commit()?, summary })
 }
 
 fn whiteness_line(md: &mut String, w: &Whiteness) {
