@@ -147,7 +147,8 @@ pub fn simulate(opts: &SimulateOptions, progress: impl FnMut(f64, f64)) -> Resul
                 rate: Some(rate),
                 initial: spec.initial.clone().unwrap_or_default(),
             };
-            let tr = sim::simulate_belt(m, &run, &settings, |t| progress(t, duration))?;
+            let tr = sim::simulate_belt(m, &run, &settings, |t| progress(t, duration))
+                .map_err(|e| named(opts, e))?;
             if let Some(out) = &opts.out {
                 // Sensor noise on the measured channels only, from independent streams.
                 let n = tr.t.len();
@@ -203,7 +204,8 @@ pub fn simulate(opts: &SimulateOptions, progress: impl FnMut(f64, f64)) -> Resul
                 &sim::DrivenRun { t0: 0.0, duration, rate: Some(rate), q0 },
                 &settings,
                 |t| progress(t, duration),
-            )?;
+            )
+            .map_err(|e| named(opts, e))?;
             if let Some(out) = &opts.out {
                 let cols: [(&str, &dyn Fn(usize) -> String); 6] = [
                     ("t", &|i| io::num(tr.t[i])),
@@ -229,6 +231,19 @@ pub fn simulate(opts: &SimulateOptions, progress: impl FnMut(f64, f64)) -> Resul
                 written,
             })
         }
+    }
+}
+
+/// A simulation that stopped, named by the model file that made it.
+fn named(opts: &SimulateOptions, e: crate::error::SimError) -> Error {
+    match &opts.model {
+        Some(p) => Error::Input(crate::InputError {
+            file: p.display().to_string(),
+            line: None,
+            field: None,
+            message: e.to_string(),
+        }),
+        None => Error::Sim(e),
     }
 }
 

@@ -41,8 +41,10 @@ fn identify_cmd(rec: &str, out: &Path) -> Command {
     c
 }
 
-/// A report folder, then a second (long) run into it killed at several moments: every
-/// file of the first report is still there, byte for byte, and nothing else is.
+/// A report folder, then a second run into it killed at moments spread over its whole
+/// length, the final writes included: after each kill the folder is the first report
+/// byte for byte, or (a kill just after the swap) a whole second report, and nothing
+/// is left beside it.
 #[test]
 fn a_killed_run_leaves_the_previous_report_intact() {
     let d = scratch("killed");
@@ -51,25 +53,63 @@ fn a_killed_run_leaves_the_previous_report_intact() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let before = snapshot(&out);
     assert!(before.contains_key("model.toml") && before.contains_key("summary.json"));
-    for ms in [300, 1200, 2500] {
+    // The second run's length, and the files a whole second report has.
+    let whole = d.join("whole");
+    let t = std::time::Instant::now();
+    let o = identify_cmd("effect_fade_noisy.csv", &whole).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let length = t.elapsed();
+    let second: Vec<String> = snapshot(&whole).into_keys().collect();
+    std::fs::remove_dir_all(&whole).unwrap();
+    let (mut intact, mut replaced) = (0, 0);
+    for share in [0.1, 0.4, 0.7, 0.9, 0.95, 0.98, 0.99, 1.0, 1.02] {
         let mut child = identify_cmd("effect_fade_noisy.csv", &out)
             .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::null())
             .spawn()
             .unwrap();
-        std::thread::sleep(Duration::from_millis(ms));
-        let finished = child.try_wait().unwrap().is_some();
+        std::thread::sleep(length.mul_f64(share));
         child.kill().unwrap();
         child.wait().unwrap();
-        assert!(!finished, "the run finished within {ms} ms: the test needs a longer one");
         let after = snapshot(&out);
-        assert_eq!(
-            after.keys().collect::<Vec<_>>(),
-            before.keys().collect::<Vec<_>>(),
-            "files after a kill at {ms} ms"
-        );
-        assert!(after == before, "a file of the previous report changed after a kill at {ms} ms");
+        if after == before {
+            intact += 1;
+        } else {
+            assert_eq!(
+                after.keys().cloned().collect::<Vec<_>>(),
+                second,
+                "a part-replaced report after a kill at {share} of the run"
+            );
+            replaced += 1;
+            // The next kills are judged against the second report.
+            std::fs::remove_dir_all(&out).unwrap();
+            let o = identify_cmd("si_pos_noisy.csv", &out).arg("--no-diagnose").output().unwrap();
+            assert!(o.status.success());
+            assert!(snapshot(&out) == before, "the first report is not reproducible");
+        }
+        // Beside the report at most the killed run's staging folder.
+        let staging = format!(".report.{}.tmp", child.id());
+        for name in
+            std::fs::read_dir(&d).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        {
+            assert!(
+                name == "report" || name == staging,
+                "{name} beside the report after a kill at {share} of the run"
+            );
+        }
     }
+    // The next run into the folder removes what the killed ones left.
+    let o = identify_cmd("si_pos_noisy.csv", &out)
+        .args(["--no-diagnose", "--method", "equation-error"])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let beside: Vec<String> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(beside, vec!["report".to_string()], "left beside the report");
+    assert!(intact >= 3, "only {intact} kills fell inside the run ({replaced} after it)");
 }
 
 /// `--out` naming an input (the recording, the rig file, the model file): refused with
@@ -320,4 +360,67 @@ fn a_simulation_beyond_the_address_space_limit_is_refused() {
     let o = c.output().unwrap();
     assert_eq!(o.status.code(), Some(2), "{}", stderr_of(&o));
     assert!(stderr_of(&o).contains("GB"), "{}", stderr_of(&o));
+}
+
+/// A rig file that is a FIFO is read once (a second open would wait for a writer that
+/// has gone): identify finishes.
+#[test]
+fn a_rig_file_that_is_a_fifo_is_read_once() {
+    let d = scratch("fifo_rig");
+    let fifo = d.join("rig.toml");
+    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    let text = std::fs::read(fixture("si_rig.toml")).unwrap();
+    let writer_path = fifo.clone();
+    let writer = std::thread::spawn(move || std::fs::write(writer_path, text).unwrap());
+    let mut child = bin()
+        .arg("identify")
+        .arg(fixture("si_pos_noisy.csv"))
+        .arg("--rig")
+        .arg(&fifo)
+        .args(["--method", "equation-error", "--no-diagnose", "--out"])
+        .arg(d.join("report"))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if t.elapsed() > Duration::from_secs(60) {
+            child.kill().unwrap();
+            // Unblock the writer if the rig was never opened.
+            let _ = std::fs::File::open(&fifo);
+            panic!("identify with a FIFO rig file did not finish in 60 s");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let status = child.wait().unwrap();
+    writer.join().unwrap();
+    assert!(status.success(), "identify with a FIFO rig failed");
+    assert!(d.join("report/model.toml").exists());
+}
+
+/// A 10 MB field is named in an error by its start and its length, not quoted whole.
+#[test]
+fn an_error_quotes_a_huge_field_in_short() {
+    let d = scratch("huge");
+    let rec = d.join("si_pos_noisy.csv");
+    let mut text = std::fs::read_to_string(fixture("si_pos_noisy.csv")).unwrap();
+    text.push_str(&format!("10.001,{},0\n", "9".repeat(10_000_000) + "x"));
+    std::fs::write(&rec, text).unwrap();
+    let o = bin()
+        .arg("identify")
+        .arg(&rec)
+        .arg("--rig")
+        .arg(fixture("si_rig.toml"))
+        .arg("--out")
+        .arg(d.join("report"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", stderr_of(&o));
+    let e = stderr_of(&o);
+    assert!(
+        e.len() < 2000 && e.contains("10000001 bytes") && e.contains("line 10003"),
+        "{}",
+        &e[..e.len().min(300)]
+    );
 }

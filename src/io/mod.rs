@@ -370,6 +370,15 @@ pub fn check_fits(rows: u64, free: u64, file: &str) -> std::result::Result<(), I
     })
 }
 
+/// A field as an error quotes it: at most 40 characters, and the length of the rest
+/// (a line of 10 MB is named, not printed).
+pub fn excerpt(field: &str) -> String {
+    match field.char_indices().nth(40) {
+        None => field.to_string(),
+        Some((cut, _)) => format!("{}... ({} bytes)", &field[..cut], field.len()),
+    }
+}
+
 /// Parse the text of a CSV table; `file` names it in errors.
 pub fn parse_table(text: &str, file: &str) -> std::result::Result<Table, InputError> {
     let err = |line: Option<usize>, field: Option<String>, message: String| InputError {
@@ -435,13 +444,13 @@ pub fn parse_table(text: &str, file: &str) -> std::result::Result<Table, InputEr
         for (j, field) in rec.iter().enumerate() {
             let s = if decimal_comma { field.replace(',', ".") } else { field.to_string() };
             let v: f64 = s.parse().map_err(|_| {
-                err(Some(line), Some(header[j].clone()), format!("`{field}` is not a number"))
+                err(Some(line), Some(excerpt(&header[j])), format!("`{}` is not a number", excerpt(field)))
             })?;
             if !v.is_finite() {
                 return Err(err(
                     Some(line),
                     Some(header[j].clone()),
-                    format!("`{field}` is not a finite number"),
+                    format!("`{}` is not a finite number", excerpt(field)),
                 ));
             }
             columns[j].push(v);
