@@ -424,3 +424,28 @@ fn an_error_quotes_a_huge_field_in_short() {
         &e[..e.len().min(300)]
     );
 }
+
+/// A rig with a damper of 1e300 N s/m: every validation run fails, so no model is
+/// written and the error says why (never a summary with a fit of 100 %).
+#[test]
+fn a_model_that_cannot_run_is_not_reported_as_a_perfect_fit() {
+    let d = scratch("damper");
+    let rig = d.join("rig.toml");
+    std::fs::write(
+        &rig,
+        std::fs::read_to_string(fixture("si_rig.toml")).unwrap().replace("c1 = 0.0", "c1 = 1e300"),
+    )
+    .unwrap();
+    let o = bin()
+        .arg("identify")
+        .arg(fixture("si_pos_noisy.csv"))
+        .arg("--rig")
+        .arg(&rig)
+        .args(["--no-diagnose", "--out"])
+        .arg(d.join("report"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", stderr_of(&o));
+    assert!(stderr_of(&o).contains("validation run(s) failed"), "{}", stderr_of(&o));
+    assert!(!d.join("report").exists());
+}

@@ -467,6 +467,44 @@ pub fn parse_table(text: &str, file: &str) -> std::result::Result<Table, InputEr
 mod tests {
     use super::*;
 
+    /// A write that fails while a report is staged (injected: a file where a folder is
+    /// needed, as a full disk fails a write) drops the stage: the previous report is
+    /// whole and nothing is left beside it; a commit replaces it whole.
+    #[test]
+    fn a_staged_report_is_whole_or_absent() {
+        let d = std::env::temp_dir().join(format!("frictionid-staged-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        let out = d.join("report");
+        std::fs::create_dir_all(&out).unwrap();
+        std::fs::write(out.join("model.toml"), "old").unwrap();
+        std::fs::write(out.join("old.png"), "old").unwrap();
+        let listing = |p: &Path| {
+            let mut v: Vec<String> = std::fs::read_dir(p)
+                .unwrap()
+                .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+                .collect();
+            v.sort();
+            v
+        };
+        let failed = (|| {
+            let staged = Staged::new(&out)?;
+            write_atomic(&staged.dir().join("model.toml"), b"new")?;
+            write_atomic(&staged.dir().join("model.toml").join("figure.png"), b"new")?;
+            staged.commit()
+        })();
+        assert!(failed.is_err());
+        assert_eq!(listing(&d), ["report"]);
+        assert_eq!(listing(&out), ["model.toml", "old.png"]);
+        assert_eq!(std::fs::read_to_string(out.join("model.toml")).unwrap(), "old");
+        let staged = Staged::new(&out).unwrap();
+        write_atomic(&staged.dir().join("model.toml"), b"new").unwrap();
+        staged.commit().unwrap();
+        assert_eq!(listing(&d), ["report"]);
+        assert_eq!(listing(&out), ["model.toml"]);
+        assert_eq!(std::fs::read_to_string(out.join("model.toml")).unwrap(), "new");
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
     #[test]
     fn a_recording_past_the_memory_is_refused_with_its_size() {
         assert!(check_fits(10_000_000, 24_000_000_000, "a.csv").is_ok());
