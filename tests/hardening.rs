@@ -449,3 +449,29 @@ fn a_model_that_cannot_run_is_not_reported_as_a_perfect_fit() {
     assert!(stderr_of(&o).contains("validation run(s) failed"), "{}", stderr_of(&o));
     assert!(!d.join("report").exists());
 }
+
+/// One outlier sample in 10 001 rows hides every stick phase: the error names its time
+/// and sample.
+#[test]
+fn an_outlier_that_hides_the_stick_phases_is_named() {
+    let d = scratch("outlier");
+    let text = std::fs::read_to_string(fixture("si_pos_noisy.csv")).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let mut fields: Vec<String> = lines[5001].split(',').map(str::to_string).collect();
+    fields[1] = "1.0".into();
+    lines[5001] = fields.join(",");
+    let rec = d.join("si_pos_noisy.csv");
+    std::fs::write(&rec, lines.join("\n") + "\n").unwrap();
+    let o = bin()
+        .arg("identify")
+        .arg(&rec)
+        .arg("--rig")
+        .arg(fixture("si_rig.toml"))
+        .arg("--out")
+        .arg(d.join("r"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", stderr_of(&o));
+    let e = stderr_of(&o);
+    assert!(e.contains("t = 5 s (sample 5001)") && e.contains("outlier"), "{e}");
+}

@@ -207,8 +207,16 @@ pub fn load_signals(
                 field: None,
                 message: format!(
                     "no stick phase: the block never moves with the belt (|v_rel| < {:.3e} m/s) for {} samples; \
-                     check the belt velocity ({} m/s) and the channel scales",
-                    sig.info.stick_threshold, sig.info.window, rec.v_b
+                     check the belt velocity ({} m/s) and the channel scales{}",
+                    sig.info.stick_threshold,
+                    sig.info.window,
+                    rec.v_b,
+                    outlier(&rec.x).map_or(String::new(), |(i, k)| format!(
+                        "; x at t = {} s (sample {}) stands {k:.0} times the noise off its neighbours: \
+                         an outlier there swings the filtered signals",
+                        rec.time(i),
+                        i + 1
+                    ))
                 ),
             }));
         }
@@ -226,6 +234,19 @@ pub fn load_signals(
         signals.push(sig);
     }
     Ok(signals)
+}
+
+/// The sample of `x` farthest off the line through its two neighbours, with how many
+/// times the typical such distance (the median's, as a Gaussian's standard deviation)
+/// it lies off, when that is over a thousand: a spike no sensor noise makes.
+fn outlier(x: &[f64]) -> Option<(usize, f64)> {
+    let d: Vec<f64> = x.windows(3).map(|w| (w[1] - 0.5 * (w[0] + w[2])).abs()).collect();
+    let mut sorted = d.clone();
+    sorted.sort_by(f64::total_cmp);
+    let typical = 1.4826 * *sorted.get(sorted.len() / 2)?;
+    let (k, &worst) = d.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1))?;
+    let ratio = worst / typical.max(f64::MIN_POSITIVE);
+    (ratio > 1e3).then_some((k + 1, ratio))
 }
 
 /// Samples a period of the rig's fastest mode needs at least for a recording to show it.
