@@ -152,6 +152,21 @@ fn stderr_of(o: &std::process::Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+/// The error of an identify of `rec` on the SI rig that must fail with exit 1.
+fn refused(rec: &Path, out: &Path) -> String {
+    let o = bin()
+        .arg("identify")
+        .arg(rec)
+        .arg("--rig")
+        .arg(fixture("si_rig.toml"))
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", stderr_of(&o));
+    stderr_of(&o)
+}
+
 fn fixture(name: &str) -> PathBuf {
     root().join("fixtures/models").join(name)
 }
@@ -407,17 +422,7 @@ fn an_error_quotes_a_huge_field_in_short() {
     let mut text = std::fs::read_to_string(fixture("si_pos_noisy.csv")).unwrap();
     text.push_str(&format!("10.001,{},0\n", "9".repeat(10_000_000) + "x"));
     std::fs::write(&rec, text).unwrap();
-    let o = bin()
-        .arg("identify")
-        .arg(&rec)
-        .arg("--rig")
-        .arg(fixture("si_rig.toml"))
-        .arg("--out")
-        .arg(d.join("report"))
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(1), "{}", stderr_of(&o));
-    let e = stderr_of(&o);
+    let e = refused(&rec, &d.join("report"));
     assert!(
         e.len() < 2000 && e.contains("10000001 bytes") && e.contains("line 10003"),
         "{}",
@@ -462,16 +467,6 @@ fn an_outlier_that_hides_the_stick_phases_is_named() {
     lines[5001] = fields.join(",");
     let rec = d.join("si_pos_noisy.csv");
     std::fs::write(&rec, lines.join("\n") + "\n").unwrap();
-    let o = bin()
-        .arg("identify")
-        .arg(&rec)
-        .arg("--rig")
-        .arg(fixture("si_rig.toml"))
-        .arg("--out")
-        .arg(d.join("r"))
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(1), "{}", stderr_of(&o));
-    let e = stderr_of(&o);
+    let e = refused(&rec, &d.join("r"));
     assert!(e.contains("t = 5 s (sample 5001)") && e.contains("outlier"), "{e}");
 }
