@@ -390,10 +390,12 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
     // the slip near stick that the guarded samples leave out).
     let mut alternatives: Vec<fit::Params> =
         fit::starts(&obs, &[1.0; 9], STARTS).into_iter().map(|p| prepared(p).params).collect();
-    // A branch seen in few samples is still seen: its own fit is a start too.
+    // A branch seen in few samples is still seen: its own fit is a start too, where it
+    // has the shape of a branch that lets stick-slip happen (T+ static at or above its
+    // kinetic end; one rising from a static value near zero is the few samples' noise).
     let mut own = equation_error.params;
     lift_levels(&mut own);
-    if own != start.params {
+    if own != start.params && own[0] >= own[1] {
         alternatives.insert(0, own);
     }
     let refined = match opts.stage {
