@@ -5,7 +5,7 @@
 //! twice, with `--no-diagnose` and with the diagnosis, in turn FRICTIONID_BENCH_REPS times
 //! (default 1), the shortest of each kept; FRICTIONID_BENCH_ONLY (comma-separated parts of
 //! the names) picks recordings. Prints a markdown table: the two times, their ratio
-//! (issue 4 asks for at most 3), and what the diagnosis selected.
+//! (the target is at most 3), and what the diagnosis selected.
 
 use frictionid::identify::{identify, Options, Stage};
 use std::path::Path;

@@ -140,11 +140,11 @@ pub fn all_observations(signals: &[Signals], rig: &crate::model::BeltRig) -> Vec
 /// A branch the data never exercise mirrors the other one (flagged as not identified):
 /// static to static, kinetic to kinetic. Its static value still bounds every stick
 /// phase from the other side, so it is raised, if needed, to 10 % above the largest
-/// force the recordings held in stick against it: the data say it is at least that.
-fn mirror_missing(fit: &mut Fit, signals: &[Signals]) {
+/// force the recordings held in stick against it (`held_forces`, as (F_req, dN) from
+/// [`stick::held_forces`]): the data say it is at least that.
+fn mirror_missing(fit: &mut Fit, held_forces: &[(f64, f64)]) {
     let mu0 = fit.params[8];
     // The largest force held in stick towards v_rel < 0 (upper limit, T-) and > 0 (T+).
-    let held_forces: Vec<(f64, f64)> = signals.iter().flat_map(stick::held_forces).collect();
     let held = |sign: f64| held_forces.iter().map(|&(f, dn)| -sign * f - mu0 * dn).fold(0.0f64, f64::max);
     let [pos, neg] = branches_identified(&fit.identified);
     let p = &mut fit.params;
@@ -349,11 +349,13 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
     let signals = load_signals(&opts.recordings, &rig, progress)?;
     progress("fitting the branches (equation error)");
     let obs = all_observations(&signals, &rig.rig);
+    // The forces held in stick (F_req, dN), for a branch mirrored from the other.
+    let held: Vec<(f64, f64)> = signals.iter().flat_map(stick::held_forces).collect();
     // A fit the data cannot support is the recordings' problem: name them.
     let files = signals.iter().map(|s| s.file.as_str()).collect::<Vec<_>>().join(", ");
     let mut equation_error = fit::fit(&obs, &[1.0; 9])
         .map_err(|e| Error::Input(InputError { file: files, line: None, field: None, message: e }))?;
-    mirror_missing(&mut equation_error, &signals);
+    mirror_missing(&mut equation_error, &held);
     let settings = sim_settings();
     // The refinement starts from the equation-error values, except that a velocity
     // constant below the slowest slip the guarded samples saw is not something those
@@ -367,13 +369,13 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
     let u5 = slow.get(slow.len() / 20).copied();
     let prepared = |params: fit::Params| {
         let mut f = Fit { params, ..equation_error.clone() };
-        mirror_missing(&mut f, &signals);
+        mirror_missing(&mut f, &held);
         if branches_identified(&f.identified) == [true; 2] && (10 * np <= nn || 10 * nn <= np) {
             let mut mirrored = f.clone();
             for i in if 10 * np <= nn { 0..3 } else { 3..8 } {
                 mirrored.identified[i] = false;
             }
-            mirror_missing(&mut mirrored, &signals);
+            mirror_missing(&mut mirrored, &held);
             f.params = mirrored.params;
         }
         lift_levels(&mut f.params);
@@ -403,7 +405,7 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
         Stage::OutputError => {
             progress("refining through the simulator (output error)");
             let mut r = refine::refine(&rig.rig, &signals, &start, &alternatives, &settings)?;
-            mirror_missing(&mut r.fit, &signals);
+            mirror_missing(&mut r.fit, &held);
             Some(r)
         }
     };

@@ -10,10 +10,6 @@ use serde_json::json;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-/// The fixed file names of a report (figures per recording come in addition).
-pub const FILES: [&str; 6] =
-    ["model.toml", "model_base.toml", "summary.json", "report.md", "friction.png", "residual.png"];
-
 /// What was written.
 #[derive(Debug)]
 pub struct Written {

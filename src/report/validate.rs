@@ -12,9 +12,6 @@ use serde_json::json;
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// The fixed file names of a validate report (figures per recording come in addition).
-pub const FILES: [&str; 4] = ["summary.json", "report.md", "friction.png", "residual.png"];
-
 fn params_json(m: &Model) -> serde_json::Value {
     let v = match m {
         Model::Belt(m) => toml::Value::try_from(m),
