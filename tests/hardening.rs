@@ -89,9 +89,7 @@ fn a_killed_run_leaves_the_previous_report_intact() {
         }
         // Beside the report at most the killed run's staging folder.
         let staging = format!(".report.{}.tmp", child.id());
-        for name in
-            std::fs::read_dir(&d).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        {
+        for name in names(&d) {
             assert!(
                 name == "report" || name == staging,
                 "{name} beside the report after a kill at {share} of the run"
@@ -104,10 +102,7 @@ fn a_killed_run_leaves_the_previous_report_intact() {
         .output()
         .unwrap();
     assert!(o.status.success());
-    let beside: Vec<String> = std::fs::read_dir(&d)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
+    let beside: Vec<String> = names(&d);
     assert_eq!(beside, vec!["report".to_string()], "left beside the report");
     assert!(intact >= 3, "only {intact} kills fell inside the run ({replaced} after it)");
 }
@@ -146,6 +141,11 @@ fn an_output_never_overwrites_an_input() {
         .unwrap();
     assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(snapshot(&d) == before, "an input changed");
+}
+
+/// The names of the entries of folder `d`.
+fn names(d: &Path) -> Vec<String> {
+    std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect()
 }
 
 fn stderr_of(o: &std::process::Output) -> String {
@@ -218,10 +218,7 @@ fn a_report_replaces_the_previous_one_whole() {
     let after = snapshot(&out);
     assert!(!after.contains_key("old_time.png"), "a file of the previous report is left: {:?}", after.keys());
     assert!(after["model.toml"] != b"old", "model.toml was not replaced");
-    let beside: Vec<String> = std::fs::read_dir(&d)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
+    let beside: Vec<String> = names(&d);
     assert_eq!(beside, vec!["report".to_string()], "left beside the report");
 }
 
@@ -250,10 +247,7 @@ fn a_failed_run_leaves_the_previous_report_and_no_stray_file() {
         .unwrap();
     assert_eq!(o.status.code(), Some(1), "{}", stderr_of(&o));
     assert!(snapshot(&out) == before, "the previous report changed");
-    let beside: Vec<String> = std::fs::read_dir(&d)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
+    let beside: Vec<String> = names(&d);
     assert_eq!(beside.len(), 2, "left beside the report: {beside:?}");
     // A folder that cannot be written: refused at once, not after the fit.
     let locked = d.join("locked");
