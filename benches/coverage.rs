@@ -37,6 +37,7 @@ fn main() {
                 rig: root.join("fixtures/models/si_rig.toml"),
                 stage: Stage::OutputError,
                 diagnose: false,
+                budget: None,
             };
             let id = identify(&o, &mut |_| {}).unwrap();
             let f = id.final_fit();

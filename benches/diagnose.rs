@@ -37,6 +37,7 @@ fn main() {
                 rig: root.join("fixtures/models/si_rig.toml"),
                 stage: Stage::OutputError,
                 diagnose,
+                budget: None,
             };
             let t = Instant::now();
             let id = identify(&opts, &mut |_| {}).expect("identify runs on the fixtures");

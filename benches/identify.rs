@@ -52,7 +52,13 @@ fn main() {
         let run = |stage| {
             let t = Instant::now();
             let id = identify(
-                &Options { recordings: vec![rec.clone()], rig: rig.clone(), stage, diagnose: false },
+                &Options {
+                    recordings: vec![rec.clone()],
+                    rig: rig.clone(),
+                    stage,
+                    diagnose: false,
+                    budget: None,
+                },
                 &mut |_| {},
             )
             .unwrap();

@@ -148,7 +148,8 @@ fn main() {
         };
         let (rec, rig) = record(&model, v_b, seed, &dir, &rig_text);
         kept(Some(effect).filter(|e| *e != "control"), size, seed, &rec, &rig);
-        let opts = Options { recordings: vec![rec], rig, stage: Stage::OutputError, diagnose: true };
+        let opts =
+            Options { recordings: vec![rec], rig, stage: Stage::OutputError, diagnose: true, budget: None };
         let selected = identify(&opts, &mut |_| {}).map(|id| id.diagnosis.and_then(|d| d.selected));
         println!("{effect} x{size} seed {seed}: selected {selected:?}");
         let _ = std::fs::remove_dir_all(&dir);
@@ -188,7 +189,13 @@ fn main() {
             };
             let t = Instant::now();
             let (rec, rig) = record(&model, v_b, seed, &dir, &rig_text);
-            let opts = Options { recordings: vec![rec], rig, stage: Stage::OutputError, diagnose: true };
+            let opts = Options {
+                recordings: vec![rec],
+                rig,
+                stage: Stage::OutputError,
+                diagnose: true,
+                budget: None,
+            };
             let selected = match identify(&opts, &mut |_| {}) {
                 Ok(id) => id.diagnosis.and_then(|d| d.selected),
                 Err(e) => Some(format!("error: {e}")),

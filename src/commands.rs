@@ -300,6 +300,17 @@ pub struct IdentifyOptions {
     /// Skip tracing the residual to an effect the model lacks.
     #[arg(long)]
     pub no_diagnose: bool,
+    /// Work budget of a belt-rig identify, in simulations of every recording (at 300
+    /// steps a period of the rig's fastest mode); past it identify stops with an error.
+    #[arg(long, value_name = "PASSES", default_value_t = crate::identify::PASSES, value_parser = positive)]
+    pub budget: f64,
+}
+
+fn positive(s: &str) -> std::result::Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v > 0.0 && v.is_finite() => Ok(v),
+        _ => Err(format!("expected a positive number, got `{s}`")),
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -358,6 +369,7 @@ pub fn identify(
             rig: opts.rig.clone(),
             stage,
             diagnose: !opts.no_diagnose,
+            budget: Some(opts.budget),
         },
         rig,
         progress,

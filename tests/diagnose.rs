@@ -13,6 +13,7 @@ fn run(rec: &str) -> Identified {
         rig: root.join("fixtures/models/si_rig.toml"),
         stage: Stage::OutputError,
         diagnose: true,
+        budget: None,
     };
     identify(&opts, &mut |_| {}).unwrap()
 }

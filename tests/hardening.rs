@@ -464,3 +464,44 @@ fn an_outlier_that_hides_the_stick_phases_is_named() {
     let e = refused(&rec, &d.join("r"));
     assert!(e.contains("t = 5 s (sample 5001)") && e.contains("outlier"), "{e}");
 }
+
+/// A run whose simulations spend the work budget stops with an error naming the
+/// recording, the stage and the budget, and writes no report.
+#[test]
+fn a_run_past_its_work_budget_stops_with_an_error() {
+    let d = scratch("budget");
+    let out = d.join("report");
+    let o = identify_cmd("effect_fade_noisy.csv", &out).args(["--budget", "20"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", stderr_of(&o));
+    let e = stderr_of(&o);
+    assert!(e.contains("effect_fade_noisy.csv") && e.contains("budget of") && e.contains("--budget"), "{e}");
+    assert!(e.contains("identify stopped in the"), "{e}");
+    assert!(!out.exists() && names(&d).is_empty(), "{:?}", names(&d));
+    let o = identify_cmd("effect_fade_noisy.csv", &out).args(["--budget", "-1"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr_of(&o));
+}
+
+/// A simulation that stops (here a spring of 1e300 N/m: the step size collapses) names
+/// the model file, the time and the state, exits 1 and writes nothing.
+#[test]
+fn a_simulation_that_stops_names_the_model_file() {
+    let d = scratch("stops");
+    let model = d.join("stiff.toml");
+    std::fs::write(
+        &model,
+        std::fs::read_to_string(fixture("si_pos.toml")).unwrap().replace("k1 = 300.0", "k1 = 1e300"),
+    )
+    .unwrap();
+    let o = bin()
+        .arg("simulate")
+        .arg(&model)
+        .arg("--out")
+        .arg(d.join("run.csv"))
+        .arg("--no-plot")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", stderr_of(&o));
+    let e = stderr_of(&o);
+    assert!(e.contains("stiff.toml: simulation stopped at t = ") && e.contains("(state: "), "{e}");
+    assert_eq!(names(&d), vec!["stiff.toml".to_string()]);
+}

@@ -18,6 +18,7 @@ fn run(recs: &[PathBuf], stage: Stage) -> Identified {
         rig: root().join("fixtures/models/si_rig.toml"),
         stage,
         diagnose: false,
+        budget: None,
     };
     identify(&opts, &mut |_| {}).unwrap()
 }

@@ -201,6 +201,7 @@ mod short_recordings {
                 rig: Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/models/si_rig.toml"),
                 stage: Stage::OutputError,
                 diagnose: false,
+                budget: None,
             };
             let started = std::time::Instant::now();
             let r = identify(&opts, &mut |_| {});

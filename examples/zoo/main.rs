@@ -195,11 +195,21 @@ fn report(indexed: &[(usize, Draw, Outcome)], seed: u64, seconds: f64) -> String
             format!("{found} of {} at 0.5-2x; {found1} of {} at 0.7-1.4x", of.len(), at1.len()),
         );
     }
-    writeln!(t, "\nErrors (no model): {errors} of {n}. Median run {:.1} s.\n", {
-        let mut s: Vec<f64> = rows.iter().map(|(_, o)| o.seconds).collect();
+    let sorted = |f: fn(&Outcome) -> f64| {
+        let mut s: Vec<f64> = rows.iter().filter(|(_, o)| o.error.is_none()).map(|(_, o)| f(o)).collect();
         s.sort_by(f64::total_cmp);
-        s.get(s.len() / 2).copied().unwrap_or(f64::NAN)
-    })
+        s
+    };
+    let (seconds, passes) = (sorted(|o| o.seconds), sorted(|o| o.passes));
+    let median = |s: &[f64]| s.get(s.len() / 2).copied().unwrap_or(f64::NAN);
+    writeln!(
+        t,
+        "\nErrors (no model): {errors} of {n}. Median run {:.1} s. Work in simulations of the recording (identify's budget is {}): median {:.0}, largest {:.0}.\n",
+        median(&seconds),
+        frictionid::identify::PASSES,
+        median(&passes),
+        passes.last().copied().unwrap_or(f64::NAN)
+    )
     .unwrap();
     writeln!(t, "| # | m [kg] | k1 [N/m] | k2/k1 | k3/k2 | M/m | c1 [N s/m] | c2 [N s/m] | mu0 | v_b [m/s] | rate [Hz] | noise [x] | T [s] | start | effect | selected | base cost / truth | exported cost / truth | curve error [%] | within 2 se | exercised without se | outside 2 se (value / truth) | time [s] |").unwrap();
     writeln!(t, "|{}", "---|".repeat(23)).unwrap();

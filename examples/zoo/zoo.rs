@@ -220,6 +220,8 @@ pub struct Outcome {
     pub missed: Vec<String>,
     pub capped: bool,
     pub seconds: f64,
+    /// Simulations of the recording identify's work came to (its budget's unit).
+    pub passes: f64,
 }
 
 /// The largest relative error of the exported model's branch `sign` against the truth's
@@ -258,6 +260,7 @@ pub fn score(d: &Draw, tr: &frictionid::sim::BeltTrajectory, id: &Identified) ->
         Model::DrivenMass(_) => unreachable!("a belt rig"),
     };
     o.selected = id.diagnosis.as_ref().and_then(|g| g.selected.clone());
+    o.passes = id.work.passes;
     if let Some(r) = &id.refined {
         let true_cost = r.cost_of(&d.model, &settings);
         let base = frictionid::identify::belt_model(&d.model.rig, &r.fit.params);
@@ -338,7 +341,8 @@ pub fn identify_scored(
     show: bool,
 ) -> Outcome {
     let t = Instant::now();
-    let opts = Options { recordings: vec![rec], rig, stage: Stage::OutputError, diagnose: true };
+    let opts =
+        Options { recordings: vec![rec], rig, stage: Stage::OutputError, diagnose: true, budget: None };
     let mut o = match identify(&opts, &mut |_| {}) {
         Ok(id) => {
             if show {

@@ -41,6 +41,8 @@ pub struct Options {
     pub stage: Stage,
     /// Trace the residual to a missing effect ; on by default on the command line.
     pub diagnose: bool,
+    /// The work budget in simulations of every recording ([`PASSES`] if `None`).
+    pub budget: Option<f64>,
 }
 
 /// Everything an identify run found.
@@ -57,6 +59,17 @@ pub struct Identified {
     pub augmented_model: Option<ModelFile>,
     pub augmented_validations: Vec<Validation>,
     pub warnings: Vec<String>,
+    /// What the simulations cost against their budget.
+    pub work: Work,
+}
+
+/// The integration steps one identify took, and its budget, both also in passes
+/// (simulations of every recording at [`PASS_STEPS`] steps a period of the fastest mode).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Work {
+    pub steps: u64,
+    pub passes: f64,
+    pub budget_passes: f64,
 }
 
 impl Identified {
@@ -186,6 +199,47 @@ pub(crate) fn bounded(
     let steps = 2_000.0 + per_period * duration.max(0.0) * rig.fastest_frequency();
     let steps = (steps.min(1e12) as u64).min(settings.max_steps).max(1);
     settings.clone().with_max_steps(steps).expect("at least one step")
+}
+
+/// Simulations of every recording that one identify may spend, at [`PASS_STEPS`] steps
+/// a period of the rig's fastest mode: a fit and diagnosis take a few hundred (their
+/// iterations and candidates are capped); a rig whose every simulation is far longer
+/// than that estimate would otherwise run for hours.
+pub const PASSES: f64 = 4000.0;
+/// Steps a period of the fastest mode that one pass is counted at: some three times
+/// what a simulation of stick-slip takes.
+const PASS_STEPS: f64 = 300.0;
+
+/// The integration steps all simulations of one identify on `signals` share.
+fn budget(
+    signals: &[Signals],
+    rig: &crate::model::BeltRig,
+    passes: f64,
+) -> std::sync::Arc<crate::sim::Budget> {
+    let pass: f64 = signals
+        .iter()
+        .map(|s| 2_000.0 + PASS_STEPS * (s.t[s.t.len() - 1] - s.t[0]) * rig.fastest_frequency())
+        .sum();
+    crate::sim::Budget::new((passes * pass).min(u64::MAX as f64) as u64)
+}
+
+/// An error naming the recordings and the stage where the budget ran out: past it the
+/// simulations failed and whatever the stage returned is not a result.
+fn within_budget(budget: &crate::sim::Budget, passes: f64, stage: &str, signals: &[Signals]) -> Result<()> {
+    if !budget.exhausted() {
+        return Ok(());
+    }
+    Err(Error::Input(InputError {
+        file: signals.iter().map(|s| s.file.as_str()).collect::<Vec<_>>().join(", "),
+        line: None,
+        field: None,
+        message: format!(
+            "identify stopped in {stage}: its simulations spent their budget of {} integration steps \
+             ({passes} simulations of every recording at {PASS_STEPS} steps a period of the rig's fastest mode, \
+             `--budget`); no model is written (check the rig's constants against the recording)",
+            budget.steps()
+        ),
+    }))
 }
 
 /// Load and reconstruct belt-rig recordings; each must hold stick-slip cycles.
@@ -356,7 +410,9 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
     let mut equation_error = fit::fit(&obs, &[1.0; 9])
         .map_err(|e| Error::Input(InputError { file: files, line: None, field: None, message: e }))?;
     mirror_missing(&mut equation_error, &held);
-    let settings = sim_settings();
+    let passes = opts.budget.unwrap_or(PASSES);
+    let budget = budget(&signals, &rig.rig, passes);
+    let settings = sim_settings().with_budget(budget.clone());
     // The refinement starts from the equation-error values, except that a velocity
     // constant below the slowest slip the guarded samples saw is not something those
     // samples could tell: it starts at that speed, where the motion can move it.
@@ -404,7 +460,9 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
         Stage::EquationError => None,
         Stage::OutputError => {
             progress("refining through the simulator (output error)");
-            let mut r = refine::refine(&rig.rig, &signals, &start, &alternatives, &settings)?;
+            let r = refine::refine(&rig.rig, &signals, &start, &alternatives, &settings);
+            within_budget(&budget, passes, "the output-error refinement", &signals)?;
+            let mut r = r?;
             mirror_missing(&mut r.fit, &held);
             Some(r)
         }
@@ -418,6 +476,7 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
     for s in &signals {
         validations.push(validate::validate(&model, s, &settings));
     }
+    within_budget(&budget, passes, "the validation", &signals)?;
     for v in &validations {
         if v.horizons == 0 {
             let file =
@@ -461,7 +520,7 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
     let (mut diagnosis, mut augmented_model, mut augmented_validations) = (None, None, Vec::new());
     if opts.diagnose && opts.stage == Stage::OutputError {
         progress("diagnosing the residual");
-        let mut d = crate::diagnose::diagnose(
+        let d = crate::diagnose::diagnose(
             &rig.rig,
             &signals,
             &last.params,
@@ -469,7 +528,9 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
             &last.identified,
             refined.as_ref(),
             &settings,
-        )?;
+        );
+        within_budget(&budget, passes, "the diagnosis", &signals)?;
+        let mut d = d?;
         if let Some(a) = d.augmented.as_mut() {
             if a.fit.capped {
                 // No promise about an optimum the refit did not reach.
@@ -507,6 +568,12 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
         }
         diagnosis = Some(d);
     }
+    within_budget(&budget, passes, "the validation of the augmented model", &signals)?;
+    let work = Work {
+        steps: budget.spent(),
+        passes: passes * budget.spent() as f64 / budget.steps().max(1) as f64,
+        budget_passes: passes,
+    };
     Ok(Identified {
         rig,
         signals,
@@ -518,6 +585,7 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
         augmented_model,
         augmented_validations,
         warnings,
+        work,
     })
 }
 

@@ -137,6 +137,7 @@ pub fn summary(id: &Identified) -> serde_json::Value {
         })),
         "recordings": recordings,
         "warnings": id.warnings,
+        "work": id.work,
     })
 }
 

@@ -23,7 +23,8 @@
 //!    interval (see `belt::BeltSystem::classify_at_rest`). Past `max_chatter` the run
 //!    stops with an error naming the time and the state instead of looping.
 //! 4. Work is bounded: at most `max_steps` steps in all and a step never shorter than
-//!    `h_min`; either limit stops the run with the time and the state.
+//!    `h_min`; either limit stops the run with the time and the state. A [`Budget`]
+//!    shared by the settings of many runs bounds their steps together.
 
 use super::rk::{Method, Step};
 use crate::error::SimError;
@@ -75,6 +76,37 @@ pub struct Settings {
     pub(crate) max_steps: u64,
     pub(crate) max_chatter: u32,
     pub(crate) method: Method,
+    pub(crate) budget: Option<std::sync::Arc<Budget>>,
+}
+
+/// Integration steps shared by every run whose settings hold it (the clones of one
+/// `Settings`): a job of many simulations (a fit, a diagnosis) stops when they are
+/// spent instead of running on without end.
+#[derive(Debug)]
+pub struct Budget {
+    steps: u64,
+    spent: std::sync::atomic::AtomicU64,
+}
+
+impl Budget {
+    pub fn new(steps: u64) -> std::sync::Arc<Budget> {
+        std::sync::Arc::new(Budget { steps, spent: std::sync::atomic::AtomicU64::new(0) })
+    }
+    /// The steps it allows.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+    /// The steps taken so far by all runs that share it.
+    pub fn spent(&self) -> u64 {
+        self.spent.load(std::sync::atomic::Ordering::Relaxed)
+    }
+    pub fn exhausted(&self) -> bool {
+        self.spent() >= self.steps
+    }
+    /// Record `n` steps; whether the budget is spent.
+    fn spend(&self, n: u64) -> bool {
+        self.spent.fetch_add(n, std::sync::atomic::Ordering::Relaxed) + n >= self.steps
+    }
 }
 
 impl Default for Settings {
@@ -86,6 +118,7 @@ impl Default for Settings {
             max_steps: 200_000_000,
             max_chatter: 12,
             method: Method::Dop853,
+            budget: None,
         }
     }
 }
@@ -129,6 +162,11 @@ impl Settings {
         }
         self.max_steps = n;
         Ok(self)
+    }
+    /// Share `budget` among every run with these settings (and their clones).
+    pub fn with_budget(mut self, budget: std::sync::Arc<Budget>) -> Self {
+        self.budget = Some(budget);
+        self
     }
 }
 
@@ -281,8 +319,18 @@ pub fn run<const N: usize, S: HybridSystem<N>, O: Observer<N, S::Mode>>(
         if stats.steps > settings.max_steps {
             return Err(stop(sys, &mode, &x, &format!("more than {} steps", settings.max_steps)));
         }
-        if stats.steps % 512 == 0 {
+        if stats.steps % BUDGET_BATCH == 0 {
             obs.progress(t);
+            if let Some(b) = &settings.budget {
+                if b.spend(BUDGET_BATCH) {
+                    return Err(stop(
+                        sys,
+                        &mode,
+                        &x,
+                        &format!("the job's budget of {} steps is spent", b.steps),
+                    ));
+                }
+            }
         }
         let mut f = |y: &[f64; N], d: &mut [f64; N]| sys.rhs(&mode, y, d);
         let s = settings.method.step(&mut f, &x, &f0, h, rtol, &atol);
@@ -352,8 +400,14 @@ pub fn run<const N: usize, S: HybridSystem<N>, O: Observer<N, S::Mode>>(
             }
         }
     }
+    if let Some(b) = &settings.budget {
+        b.spend(stats.steps % BUDGET_BATCH);
+    }
     Ok(stats)
 }
+
+/// Steps between two reports to the observer and the shared budget.
+const BUDGET_BATCH: u64 = 512;
 
 fn stop<const N: usize, S: HybridSystem<N>>(sys: &S, mode: &S::Mode, x: &[f64; N], why: &str) -> SimError {
     SimError { t: x[0], message: why.to_string(), state: sys.describe(mode, x) }
@@ -582,4 +636,109 @@ fn henon<const N: usize, S: HybridSystem<N>>(
         }
     }
     None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// x moves up in one mode and down in the other, and each mode ends where x crosses
+    /// 0: from x = 0 every mode is left at once, the switchings pile up at one instant.
+    struct Zeno;
+
+    impl HybridSystem<2> for Zeno {
+        type Mode = bool;
+        fn rhs(&self, up: &bool, _: &[f64; 2], dx: &mut [f64; 2]) {
+            *dx = [1.0, if *up { 1.0 } else { -1.0 }];
+        }
+        fn n_events(&self, _: &bool) -> usize {
+            1
+        }
+        fn event(&self, up: &bool, _: usize, x: &[f64; 2]) -> f64 {
+            if *up {
+                -x[1]
+            } else {
+                x[1]
+            }
+        }
+        fn event_rate(&self, up: &bool, _: usize, _: &[f64; 2], _: &[f64; 2]) -> f64 {
+            let _ = up;
+            -1.0
+        }
+        fn event_tol(&self, _: &bool, _: usize) -> f64 {
+            1e-12
+        }
+        fn switch(&self, up: &bool, _: usize, _: &mut [f64; 2], _: u32) -> bool {
+            !*up
+        }
+        fn initial_mode(&self, _: &mut [f64; 2]) -> bool {
+            true
+        }
+        fn scales(&self) -> [f64; 2] {
+            [1.0, 1.0]
+        }
+        fn describe(&self, up: &bool, x: &[f64; 2]) -> String {
+            format!("up {up}, x = {:e}", x[1])
+        }
+    }
+
+    struct Nothing;
+    impl Observer<2, bool> for Nothing {
+        fn sample(&mut self, _: &[f64; 2], _: &bool) {}
+    }
+
+    /// An accumulation of switchings stops the run with the time, the count and the
+    /// state instead of looping.
+    #[test]
+    fn a_zeno_point_stops_the_run_with_its_state() {
+        let e = run(&Zeno, [0.0, -1e-3], 1.0, None, &Settings::new(), &mut Nothing).unwrap_err();
+        assert!(e.message.contains("Zeno point"), "{e}");
+        assert!((e.t - 1e-3).abs() < 1e-9, "{e}");
+        assert!(e.state.contains("x = "), "{e}");
+    }
+
+    /// Clones of one `Settings` share its budget: the second run stops when the two
+    /// together have taken the steps it allows, and says so.
+    #[test]
+    fn a_budget_is_shared_by_the_runs_of_its_settings() {
+        struct Drift;
+        impl HybridSystem<2> for Drift {
+            type Mode = ();
+            fn rhs(&self, _: &(), x: &[f64; 2], dx: &mut [f64; 2]) {
+                *dx = [1.0, (40.0 * x[0]).cos()];
+            }
+            fn n_events(&self, _: &()) -> usize {
+                0
+            }
+            fn event(&self, _: &(), _: usize, _: &[f64; 2]) -> f64 {
+                1.0
+            }
+            fn event_rate(&self, _: &(), _: usize, _: &[f64; 2], _: &[f64; 2]) -> f64 {
+                0.0
+            }
+            fn event_tol(&self, _: &(), _: usize) -> f64 {
+                0.0
+            }
+            fn switch(&self, _: &(), _: usize, _: &mut [f64; 2], _: u32) {}
+            fn initial_mode(&self, _: &mut [f64; 2]) {}
+            fn scales(&self) -> [f64; 2] {
+                [1.0, 1.0]
+            }
+            fn describe(&self, _: &(), x: &[f64; 2]) -> String {
+                format!("x = {:e}", x[1])
+            }
+        }
+        struct Unit;
+        impl Observer<2, ()> for Unit {
+            fn sample(&mut self, _: &[f64; 2], _: &()) {}
+        }
+        let alone = run(&Drift, [0.0, 0.0], 20.0, None, &Settings::new(), &mut Unit).unwrap().steps;
+        let budget = Budget::new(alone + alone / 2);
+        let settings = Settings::new().with_budget(budget.clone());
+        assert_eq!(run(&Drift, [0.0, 0.0], 20.0, None, &settings.clone(), &mut Unit).unwrap().steps, alone);
+        assert_eq!(budget.spent(), alone);
+        let e = run(&Drift, [0.0, 0.0], 20.0, None, &settings, &mut Unit).unwrap_err();
+        assert!(e.message.contains(&format!("budget of {} steps", alone + alone / 2)), "{e}");
+        assert!(budget.exhausted() && e.t < 20.0);
+    }
 }

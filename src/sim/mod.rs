@@ -10,7 +10,7 @@ pub mod driven;
 pub mod hybrid;
 pub mod rk;
 
-pub use hybrid::{Settings, Stats};
+pub use hybrid::{Budget, Settings, Stats};
 pub use rk::Method;
 
 use crate::error::SimError;
