@@ -6,7 +6,8 @@
 //! standard errors of the truth (about 19 of 20 expected if the errors are right).
 
 use frictionid::commands::{self, SimulateOptions};
-use frictionid::identify::{fit::NAMES, identify, Options, Stage};
+use frictionid::identify::{fit::NAMES, Stage};
+use frictionid::pipeline::belt::{identify, Options};
 use std::path::Path;
 
 const TRUTH: [f64; 9] = [3.63, 0.86, 0.27, 1.42, 2.3929, 2.1271, 0.0342, 0.30529, 1.1];

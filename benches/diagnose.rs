@@ -7,7 +7,8 @@
 //! the names) picks recordings. Prints a markdown table: the two times, their ratio
 //! (the target is at most 3), and what the diagnosis selected.
 
-use frictionid::identify::{identify, Options, Stage};
+use frictionid::identify::Stage;
+use frictionid::pipeline::belt::{identify, Options};
 use std::path::Path;
 use std::time::Instant;
 

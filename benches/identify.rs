@@ -8,7 +8,8 @@
 //! FRICTIONID_BENCH_SIZES (comma-separated sample counts) to change the sizes.
 
 use frictionid::commands::{self, SimulateOptions};
-use frictionid::identify::{identify, Options, Stage};
+use frictionid::identify::Stage;
+use frictionid::pipeline::belt::{identify, Options};
 use std::path::Path;
 use std::time::Instant;
 

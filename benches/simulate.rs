@@ -10,7 +10,8 @@
 //! that is at least as accurate.
 //! Set FRICTIONID_BENCH_SCIPY_RTOL to change SciPy's tolerance (default 1e-10).
 
-use frictionid::model::{read_model, Model};
+use frictionid::io::model_file::read_model;
+use frictionid::model::Model;
 use frictionid::sim::{simulate_belt, BeltRun, Method, Settings};
 use std::path::Path;
 use std::process::Command;

@@ -1,4 +1,5 @@
 //! A 600 s run of the SI rig at 1 kHz output, for profilers.
+use frictionid::io::model_file::read_model;
 use frictionid::model::*;
 use frictionid::sim::*;
 fn main() {

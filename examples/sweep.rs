@@ -33,8 +33,10 @@
 #[path = "common/args.rs"]
 mod args;
 use args::arg;
-use frictionid::identify::{identify, Options, Stage};
-use frictionid::model::{read_model, BeltModel, Initial, Model};
+use frictionid::identify::Stage;
+use frictionid::io::model_file::read_model;
+use frictionid::model::{BeltModel, Initial, Model};
+use frictionid::pipeline::belt::{identify, Options};
 use frictionid::signal::noise;
 use frictionid::sim::{simulate_belt, BeltRun, Settings};
 use std::fmt::Write as _;

@@ -3,7 +3,7 @@
 
 use crate::error::{Error, Result};
 use crate::io;
-use crate::model::{self, Model, ModelFile};
+use crate::model::{Model, ModelFile};
 use crate::report;
 use crate::signal::noise;
 use crate::sim::{self, driven::Drive, Settings};
@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 /// Options of `frictionid simulate` (also its command-line arguments).
 #[derive(Clone, Debug, Default, clap::Args)]
 pub struct SimulateOptions {
-    /// Model file (TOML, MODEL.md §4).
+    /// Model file (TOML, the formats of README.md).
     pub model: Option<PathBuf>,
     /// Built-in model instead of a file: `paper` (the paper's Fig. 10).
     #[arg(long)]
@@ -74,9 +74,12 @@ const SIMULATE_BYTES_PER_SAMPLE: f64 = 400.0;
 pub fn load_model(opts: &SimulateOptions) -> Result<ModelFile> {
     match (&opts.model, &opts.preset) {
         (Some(_), Some(_)) => Err(Error::Usage("give a model file or --preset, not both".into())),
-        (Some(p), None) => model::read_model(p),
-        (None, Some(name)) => model::preset(name).ok_or_else(|| {
-            Error::Usage(format!("unknown preset `{name}` (known: {})", model::PRESETS.join(", ")))
+        (Some(p), None) => crate::io::model_file::read_model(p),
+        (None, Some(name)) => crate::io::model_file::preset(name).ok_or_else(|| {
+            Error::Usage(format!(
+                "unknown preset `{name}` (known: {})",
+                crate::io::model_file::PRESETS.join(", ")
+            ))
         }),
         (None, None) => Err(Error::Usage("give a model file, or --preset paper".into())),
     }
@@ -284,7 +287,7 @@ pub fn read_drive(path: &Path) -> Result<Drive> {
 /// Options of `frictionid identify` (also its command-line arguments).
 #[derive(Clone, Debug, clap::Args)]
 pub struct IdentifyOptions {
-    /// Recordings of one rig (CSV, MODEL.md §4); several fit jointly into one model.
+    /// Recordings of one rig (CSV, the formats of README.md); several fit jointly into one model.
     #[arg(required = true)]
     pub recordings: Vec<PathBuf>,
     /// The rig file (TOML): constants, channels, belt velocity per recording.
@@ -302,7 +305,7 @@ pub struct IdentifyOptions {
     pub no_diagnose: bool,
     /// Work budget of a belt-rig identify, in simulations of every recording (at 300
     /// steps a period of the rig's fastest mode); past it identify stops with an error.
-    #[arg(long, value_name = "PASSES", default_value_t = crate::identify::PASSES, value_parser = positive)]
+    #[arg(long, value_name = "PASSES", default_value_t = crate::pipeline::belt::PASSES, value_parser = positive)]
     pub budget: f64,
 }
 
@@ -348,7 +351,7 @@ pub fn identify(
     let folder = stage_report(&opts.out, &inputs)?;
     let rig = match io::rig::read_any_rig(&opts.rig)? {
         io::rig::AnyRig::DrivenMass(rig) => {
-            let id = crate::identify::driven::identify_driven(
+            let id = crate::pipeline::driven::identify_driven(
                 &opts.recordings,
                 &rig,
                 !opts.no_diagnose,
@@ -363,8 +366,8 @@ pub fn identify(
         MethodArg::EquationError => crate::identify::Stage::EquationError,
         MethodArg::OutputError => crate::identify::Stage::OutputError,
     };
-    let id = crate::identify::identify_with(
-        &crate::identify::Options {
+    let id = crate::pipeline::belt::identify_with(
+        &crate::pipeline::belt::Options {
             recordings: opts.recordings.clone(),
             rig: opts.rig.clone(),
             stage,
@@ -404,8 +407,8 @@ pub fn validate(
     inputs.push(&opts.model);
     io::check_distinct(&opts.recordings)?;
     let folder = stage_report(&opts.out, &inputs)?;
-    let mf = model::read_model(&opts.model)?;
-    let scored = crate::identify::score::score(&mf, &opts.model, &opts.recordings, &opts.rig, progress)?;
+    let mf = crate::io::model_file::read_model(&opts.model)?;
+    let scored = crate::pipeline::validate::score(&mf, &opts.model, &opts.recordings, &opts.rig, progress)?;
     progress("writing the report");
     report::validate::write(folder, &scored, &opts.model)
 }

@@ -50,6 +50,10 @@ pub enum Error {
     Io { path: PathBuf, source: std::io::Error },
     #[error("{0}")]
     Usage(String),
+    /// A fit whose solver failed (a trial model the simulator could not run at all, a
+    /// Jacobian not a number): the data and the model, not the command line.
+    #[error("{0}")]
+    Fit(String),
 }
 
 impl From<InputError> for Error {

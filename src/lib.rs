@@ -1,9 +1,12 @@
 //! frictionid: identify friction models from stick-slip recordings of brake-like rigs,
 //! simulate them exactly, and show where model and measurement disagree.
 //!
-//! The modules follow the data: [`io`] reads and writes files, [`model`] holds the
-//! friction models of MODEL.md, [`sim`] runs them, [`report`] draws them, and
-//! [`commands`] wires these into what the command line offers.
+//! The modules follow the data: [`model`] holds the friction models of docs/model.md,
+//! [`signal`] filters and differentiates, [`io`] reads and writes their files, [`sim`]
+//! runs them, [`solver`] and [`stats`] serve the fits and tests, [`identify`] fits them,
+//! [`diagnose`] traces what they miss, [`pipeline`] runs each command's stages in that
+//! order per rig kind, [`report`] draws what it returns, and [`commands`] wires these
+//! into what the command line offers. No module imports one later in that order.
 
 // `!(x > 0.0)` is how a range check also refuses NaN; keep it.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -14,8 +17,11 @@ pub mod error;
 pub mod identify;
 pub mod io;
 pub mod model;
+pub mod pipeline;
 pub mod report;
 pub mod signal;
 pub mod sim;
+pub mod solver;
+pub mod stats;
 
 pub use error::{Error, InputError, Result, SimError};

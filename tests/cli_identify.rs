@@ -91,7 +91,7 @@ fn csv_dialects_read_the_same() {
     assert_eq!(summary("tab_bom_crlf.csv"), good);
 }
 
-/// A good run writes the whole report, with the fields MODEL.md §4 names, and a model
+/// A good run writes the whole report, with the fields README.md names for it, and a model
 /// file that `simulate` reads unchanged.
 #[test]
 fn a_report_has_every_part_and_its_model_simulates() {

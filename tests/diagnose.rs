@@ -3,7 +3,8 @@
 //! phi only): the diagnosis names the effect, recovers it, and lowers the error; on a
 //! recording without any effect it says none.
 
-use frictionid::identify::{identify, Identified, Options, Stage};
+use frictionid::identify::Stage;
+use frictionid::pipeline::belt::{identify, Identified, Options};
 use std::path::Path;
 
 fn run(rec: &str) -> Identified {

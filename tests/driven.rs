@@ -1,13 +1,13 @@
-//! The driven-mass rig (MODEL.md §3): identify on the real EMPS recording
+//! The driven-mass rig (docs/model.md, the driven-mass rig): identify on the real EMPS recording
 //! (fixtures/emps/, the benchmark's estimation data) against the published values and
 //! against SciPy, and on closed-loop recordings simulated from known models (the EMPS
 //! controller driven by the EMPS reference), where each effect must be found and the
 //! control must say none.
 
-use frictionid::identify::driven::{identify_driven, DrivenIdentified};
 use frictionid::io::driven::parse_driven_rig;
 use frictionid::io::rig::{read_any_rig, AnyRig};
 use frictionid::model::{Asymmetry, DrivenFriction, DrivenModel, DrivenRig, DrivenStribeck};
+use frictionid::pipeline::driven::{identify_driven, DrivenIdentified};
 use frictionid::sim::{self, driven::Loop};
 use std::path::{Path, PathBuf};
 

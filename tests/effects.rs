@@ -1,7 +1,8 @@
-//! Each effect of MODEL.md §2 switched on in the simulator, checked against its own
+//! Each effect of docs/model.md (effects) switched on in the simulator, checked against its own
 //! definition from the simulated output alone (not from the simulator's internals),
 //! and the energy balance checked through it.
 
+use frictionid::io::model_file::read_model;
 use frictionid::model::*;
 use frictionid::sim::{self, BeltRun, BeltTrajectory, Settings};
 use std::path::Path;

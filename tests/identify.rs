@@ -3,7 +3,8 @@
 //! behaves like the recording.
 
 use frictionid::commands::{self, SimulateOptions};
-use frictionid::identify::{fit::NAMES, identify, Identified, Options, Stage};
+use frictionid::identify::{fit::NAMES, Stage};
+use frictionid::pipeline::belt::{identify, Identified, Options};
 use std::path::{Path, PathBuf};
 
 const TRUTH: [f64; 9] = [3.63, 0.86, 0.27, 1.42, 2.3929, 2.1271, 0.0342, 0.30529, 1.1];

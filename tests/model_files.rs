@@ -1,6 +1,6 @@
 //! Broken model files, each refused with a message that names the line and the key.
 
-use frictionid::model::read_model;
+use frictionid::io::model_file::read_model;
 use std::path::Path;
 
 /// (file in tests/bad_models, line named, words the message must contain)

@@ -2,9 +2,8 @@
 //! finishes with the energy balance held and the switchings consistent, or stops with
 //! a message naming the time and the state. Never a panic or a hang.
 
-use frictionid::model::{
-    parse_model, BeltModel, DrivenFriction, DrivenModel, DrivenRig, Initial, Model, SineDrive,
-};
+use frictionid::io::model_file::parse_model;
+use frictionid::model::{BeltModel, DrivenFriction, DrivenModel, DrivenRig, Initial, Model, SineDrive};
 use frictionid::sim::{self, BeltRun, Settings};
 use proptest::prelude::*;
 
@@ -158,7 +157,8 @@ fn a_brief_excursion_past_the_static_friction_breaks_away() {
 /// one branch without slip samples). Without the diagnosis: a 566-sample recording at 10 Hz
 /// took 69 s through it (no panic, no memory growth: 10 MB), too slow for a test.
 mod short_recordings {
-    use frictionid::identify::{identify, Options, Stage};
+    use frictionid::identify::Stage;
+    use frictionid::pipeline::belt::{identify, Options};
     use proptest::prelude::*;
     use std::path::Path;
 

@@ -1,6 +1,7 @@
 //! The simulator against independent truths: a closed-form stick-slip cycle, the
 //! energy balance, convergence at the method's order, and grazing contacts.
 
+use frictionid::io::model_file::read_model;
 use frictionid::model::*;
 use frictionid::sim::{self, BeltRun, Settings};
 use std::path::Path;

@@ -25,7 +25,7 @@ fn identify(rec: &Path, rig: &Path, name: &str) -> (PathBuf, Value) {
         out: out.clone(),
         method: MethodArg::OutputError,
         no_diagnose: true,
-        budget: frictionid::identify::PASSES,
+        budget: frictionid::pipeline::belt::PASSES,
     };
     let w = commands::identify(&opts, &mut |_| {}).unwrap();
     (out.join("model.toml"), w.summary)
@@ -103,7 +103,7 @@ fn the_emps_base_model_flags_asymmetry() {
         out: out.clone(),
         method: MethodArg::OutputError,
         no_diagnose: false,
-        budget: frictionid::identify::PASSES,
+        budget: frictionid::pipeline::belt::PASSES,
     };
     let id = commands::identify(&opts, &mut |_| {}).unwrap().summary;
     let s = validate(&out.join("model_base.toml"), &rec, &rig, "emps_v").unwrap();

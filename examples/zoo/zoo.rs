@@ -1,11 +1,12 @@
 //! The rig zoo's draws and scores, shared by the zoo example and its test (see main.rs).
 #![allow(dead_code)]
 
-use frictionid::identify::{identify, Identified, Options, Stage};
+use frictionid::identify::Stage;
 use frictionid::model::{
     BeltFriction, BeltModel, BeltRig, BeltSpeedRipple, DwellTime, Effects, Fade, FrictionalMemory, Initial,
     Model, PivotFriction, Stribeck, TMinus, TPlus,
 };
+use frictionid::pipeline::belt::{identify, Identified, Options};
 use frictionid::signal::noise;
 use frictionid::sim::{simulate_belt, BeltRun, Settings};
 use std::fmt::Write as _;

@@ -5,8 +5,8 @@ use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
     if let Ok(text) = std::str::from_utf8(data) {
-        if let Ok(mf) = frictionid::model::parse_model(text, "fuzz.toml") {
-            let again = frictionid::model::parse_model(&frictionid::model::to_toml(&mf), "again.toml")
+        if let Ok(mf) = frictionid::io::model_file::parse_model(text, "fuzz.toml") {
+            let again = frictionid::io::model_file::parse_model(&frictionid::io::model_file::to_toml(&mf), "again.toml")
                 .expect("a model file frictionid writes reads back");
             assert_eq!(again.model, mf.model);
         }

@@ -1,4 +1,4 @@
-//! The effects of the driven-mass rig (MODEL.md §3: `asymmetry` and `stribeck`) and the
+//! The effects of the driven-mass rig (docs/model.md, the driven-mass rig: `asymmetry` and `stribeck`) and the
 //! diagnosis on its force residual, by the same rules as the belt rig's: a signature
 //! screened on the base model's residual ([`Z_SCREEN`]), a fit on the first two thirds
 //! of every recording, selection only when both the BIC ([`BIC_MARGIN`]) and the
@@ -11,31 +11,13 @@
 //! `n (1 - rho) / (1 + rho)` with `rho` the residual's lag-one autocorrelation (an AR(1)
 //! residual carries that much independent information).
 
-use super::effects::Param;
-use super::stats::{effective, lag_one, regression_z};
 use super::{Candidate, BIC_MARGIN, Z_SCREEN};
 use crate::error::Result;
-use crate::identify::driven::{self as idd, Family, ForceFit, Part, Processed};
-use crate::identify::refine::Transform;
+use crate::identify::driven::{self as idd, DrivenEffect, Family, ForceFit, Part, Processed};
+use crate::identify::space::Param;
+use crate::identify::space::Transform;
 use crate::model::{Asymmetry, DrivenModel, DrivenStribeck};
-
-/// One effect of the driven-mass rig, on top of the base parameters `idd::BASE`.
-pub trait DrivenEffect: Sync + Send {
-    /// The name used in every file (MODEL.md §3).
-    fn name(&self) -> &'static str;
-    fn params(&self) -> &'static [Param];
-    /// Base entries the effect takes over (held at their base values while it is fitted).
-    fn replaces(&self) -> &'static [usize] {
-        &[]
-    }
-    fn apply(&self, m: &mut DrivenModel, v: &[f64]);
-    /// Regressor candidates of the signature at velocities `qd`: the effect's missing
-    /// force should correlate with one of them. Each comes with the start it implies
-    /// from the coefficient it gets.
-    fn regressors(&self, base: &DrivenModel, qd: &[f64]) -> Vec<Vec<f64>>;
-    fn start(&self, base: &DrivenModel, which: usize, coef: f64, qd: &[f64]) -> Vec<f64>;
-    fn describe(&self, which: usize, qd: &[f64]) -> String;
-}
+use crate::stats::{effective, lag_one, regression_z};
 
 /// Coulomb and viscous friction by direction. The offset is held: in motion it adds to
 /// `Fc_p` and subtracts from `Fc_n`, so only their sum is new information, and their

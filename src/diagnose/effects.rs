@@ -1,20 +1,13 @@
-//! The effect library: each effect of MODEL.md §2 is one value that knows its name, its
+//! The effect library: each effect of docs/model.md (effects) is one value that knows its name, its
 //! parameters (how each is fitted, and a start read from the residuals), how it enters
 //! the model (and so the simulator), and the residual signature it predicts. A new
 //! effect is a new value in [`library`]; the diagnosis knows none of them by name.
 
 use super::residuals::Residuals;
-use super::stats::{normal_isf, regression_z};
-use crate::identify::refine::Transform;
+use crate::identify::space::{Param, Transform};
 use crate::model::*;
+use crate::stats::{normal_isf, regression_z};
 use rayon::prelude::*;
-
-/// One parameter of an effect.
-#[derive(Clone, Copy, Debug)]
-pub struct Param {
-    pub name: &'static str,
-    pub transform: Transform,
-}
 
 const fn pos(name: &'static str) -> Param {
     Param { name, transform: Transform::Log }
@@ -38,7 +31,7 @@ impl Signature {
 }
 
 pub trait Effect: Sync + Send {
-    /// The name used in every file (MODEL.md §2).
+    /// The name used in every file (docs/model.md, effects).
     fn name(&self) -> &'static str;
     fn params(&self) -> &'static [Param];
     /// Base parameters the effect takes over (held fixed while it is fitted).
@@ -497,7 +490,7 @@ mod tests {
         }
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
         let crate::model::Model::Belt(model) =
-            crate::model::read_model(&root.join("fixtures/models/si_pos.toml")).unwrap().model
+            crate::io::model_file::read_model(&root.join("fixtures/models/si_pos.toml")).unwrap().model
         else {
             panic!("a belt model")
         };

@@ -10,9 +10,10 @@
 //! effect, the law gives both the base and the effect a start from the data.
 
 use super::residuals::friction_residuals;
-use crate::identify::lm::LevenbergMarquardt;
 use crate::identify::reconstruct::Signals;
-use crate::identify::refine::{forward, Space};
+use crate::identify::shooting::forward;
+use crate::identify::space::Space;
+use crate::solver::lm::LevenbergMarquardt;
 use argmin::core::{Error as ArgminError, Executor, Jacobian, Operator, State};
 use nalgebra::{DMatrix, DVector};
 

@@ -1,5 +1,5 @@
 //! Closing the loop: find the residual structure the identified model leaves, trace it to
-//! an effect of MODEL.md §2, add that effect, and say "none" when there is none.
+//! an effect of docs/model.md (effects), add that effect, and say "none" when there is none.
 //!
 //! 1. **Screening.** The base model's residuals ([`residuals`]) are tested for each
 //!    effect's signature ([`effects`]): a z-score from a regression on thinned samples
@@ -30,11 +30,12 @@ pub mod driven;
 pub mod effects;
 pub mod law;
 pub mod residuals;
-pub mod stats;
 
 use crate::error::Result;
 use crate::identify::fit::{self, Params};
-use crate::identify::refine::{self, OeFit, Space};
+use crate::identify::output_error::OeFit;
+use crate::identify::refine;
+use crate::identify::space::Space;
 use crate::identify::{all_observations, belt_model, reconstruct::Signals};
 use crate::model::{BeltModel, BeltRig};
 use crate::sim::Settings;
@@ -180,7 +181,8 @@ fn added(e: &dyn Effect) -> f64 {
 
 /// The effect a round selects (its index in the library), its fit's end on the training
 /// part and that model on the held-out part.
-type Chosen = Option<(usize, refine::Evaluation, refine::Evaluation)>;
+type Chosen =
+    Option<(usize, crate::identify::output_error::Evaluation, crate::identify::output_error::Evaluation)>;
 
 /// A fitted candidate's scores: its BIC (up to a constant common to all fits, and
 /// independent of the base), its held-out cost, whether an effect parameter ended at the
@@ -189,13 +191,16 @@ struct Scored {
     criterion: f64,
     held: f64,
     bounded: bool,
-    train: refine::Evaluation,
-    test: refine::Evaluation,
+    train: crate::identify::output_error::Evaluation,
+    test: crate::identify::output_error::Evaluation,
 }
 
 /// The segments the candidates are fitted on (those starting in the first two thirds of
 /// each recording) and those they are scored on (the rest).
-fn split(signals: &[Signals], free: &[bool; 9]) -> (Vec<refine::Segment>, Vec<refine::Segment>) {
+fn split(
+    signals: &[Signals],
+    free: &[bool; 9],
+) -> (Vec<crate::identify::shooting::Segment>, Vec<crate::identify::shooting::Segment>) {
     let (segs, _) = refine::fittable_segments(signals, free);
     segs.into_iter().partition(|s| s.position < 2.0 / 3.0)
 }
@@ -292,16 +297,13 @@ fn round(
         let score_ftol = 0.1 * BIC_MARGIN / n_train;
         let none = Family { rig, effect: None };
         let build0 = |t: &[f64]| none.build(t);
-        let scoring = |iters: u64, stop: Option<refine::ThetaStop>| refine::Until {
-            iters,
-            ftol: score_ftol,
-            stop,
-            stderr: false,
+        let scoring = |iters: u64, stop: Option<crate::identify::output_error::ThetaStop>| {
+            crate::identify::output_error::Until { iters, ftol: score_ftol, stop, stderr: false }
         };
         // The base alone fitted on the training part from `p` (evaluated there already,
         // `seed`), and a model's held-out cost.
-        let fit_base = |p: &Params, seed: Option<refine::Evaluation>| {
-            refine::fit_output_error(
+        let fit_base = |p: &Params, seed: Option<crate::identify::output_error::Evaluation>| {
+            crate::identify::output_error::fit_output_error(
                 &train,
                 space(None, dt, speeds, p, free, &[], &build0),
                 settings,
@@ -309,7 +311,8 @@ fn round(
                 seed,
             )
         };
-        let held_out = |theta: &[f64]| refine::segments_cost(&build0(theta), &test, settings);
+        let held_out =
+            |theta: &[f64]| crate::identify::output_error::segments_cost(&build0(theta), &test, settings);
         // (From the refinement's end, where it is at `base`, on the training part.)
         let mut b = fit_base(base, refined.and_then(|r| r.end.on(&r.segs, &train)))?;
         // BIC of a Gaussian likelihood with the variance fitted too, N ln(ssr / N), less
@@ -392,17 +395,19 @@ fn round(
             };
             // The effect's starts on a base, each evaluated on the training part where the
             // fit starts (its velocity constants lifted by `space`). (Ranked by a rough
-            // cost, see `refine::Rough`; the start taken is then evaluated in full, from
+            // cost, see `crate::identify::output_error::Rough`; the start taken is then evaluated in full, from
             // there.)
             let score = |theta: Vec<f64>| {
                 let base: Params = theta[..9].try_into().expect("nine");
                 let theta = space(Some(e), dt, speeds, &base, free, &theta[9..], &build).theta;
-                (refine::rough(&build(&theta), &train, settings), theta)
+                (crate::identify::output_error::rough(&build(&theta), &train, settings), theta)
             };
-            let evaluated = |(r, theta): (refine::Rough, Vec<f64>)| {
-                refine::evaluate(&build, theta, &train, settings, Some(r))
+            let evaluated = |(r, theta): (crate::identify::output_error::Rough, Vec<f64>)| {
+                crate::identify::output_error::evaluate(&build, theta, &train, settings, Some(r))
             };
-            let on_base = |p: &[f64], sig: &effects::Signature| -> Vec<(refine::Rough, Vec<f64>)> {
+            let on_base = |p: &[f64],
+                           sig: &effects::Signature|
+             -> Vec<(crate::identify::output_error::Rough, Vec<f64>)> {
                 e.starts(sig).into_iter().map(|st| score(p.iter().cloned().chain(st).collect())).collect()
             };
             let at = law_base(&b.theta);
@@ -412,9 +417,10 @@ fn round(
             };
             // An effect parameter at the end of its range.
             let transforms = e.transforms(dt);
-            let dead: refine::ThetaStop = std::sync::Arc::new(move |theta: &[f64]| {
-                transforms.iter().enumerate().any(|(j, t)| t.at_bound(theta[9 + j]))
-            });
+            let dead: crate::identify::output_error::ThetaStop =
+                std::sync::Arc::new(move |theta: &[f64]| {
+                    transforms.iter().enumerate().any(|(j, t)| t.at_bound(theta[9 + j]))
+                });
             // A start with a free parameter at the end of its range (an amplitude the
             // equation-error fit drove to zero) has no derivative there and cannot leave
             // it: it is taken only where no other start is left.
@@ -422,7 +428,7 @@ fn round(
                 // (The velocity constants are lifted off zero by `space`.)
                 (0..9).all(|i| !free[i] || [2, 6, 7].contains(&i) || theta[i] > 1e-30) && !dead(theta)
             };
-            let best_live = |mut starts: Vec<(refine::Rough, Vec<f64>)>| {
+            let best_live = |mut starts: Vec<(crate::identify::output_error::Rough, Vec<f64>)>| {
                 if starts.iter().any(|s| live(&s.1)) {
                     starts.retain(|s| live(&s.1));
                 }
@@ -440,9 +446,9 @@ fn round(
             // A fit that drives an effect parameter to the end of its range is ended
             // there: such a candidate is not selected (`passes`), and a parameter out
             // there has no gradient to come back with (e^-15 of its slope).
-            let fit_from = |start: refine::Evaluation, iters: u64| {
+            let fit_from = |start: crate::identify::output_error::Evaluation, iters: u64| {
                 let start_base: Params = start.theta[..9].try_into().expect("nine");
-                refine::fit_output_error(
+                crate::identify::output_error::fit_output_error(
                     &train,
                     space(Some(e), dt, speeds, &start_base, free, &start.theta[9..], &build),
                     settings,
@@ -452,7 +458,9 @@ fn round(
             };
             let mut c = fit_from(first, 15)?;
             // The model on the held-out part, and its cost there.
-            let on_test = |c: &OeFit| refine::evaluate(&build, c.theta.clone(), &test, settings, None);
+            let on_test = |c: &OeFit| {
+                crate::identify::output_error::evaluate(&build, c.theta.clone(), &test, settings, None)
+            };
             let mut at_test = on_test(&c);
             // A fit that ends above the base's own cost on training has stalled in a
             // valley: it is tried again from the best start on the base it did not start
@@ -506,7 +514,8 @@ fn round(
             // the two bases' held-out costs, both fits of the same model).
             if passes(&sc, bic(b.ssr), held_b, margin) {
                 let null: Params = c.theta[..9].try_into().expect("nine");
-                let at_null = refine::evaluate(&build0, null.to_vec(), &train, settings, None);
+                let at_null =
+                    crate::identify::output_error::evaluate(&build0, null.to_vec(), &train, settings, None);
                 if 2.0 * c.samples as f64 * at_null.cost_per_sample() < b.ssr {
                     let b2 = fit_base(&null, Some(at_null))?;
                     if b2.ssr < b.ssr {
@@ -603,11 +612,11 @@ pub fn diagnose(
     segs.extend(test);
     let theta_train = at_train.theta.clone();
     let start_base: Params = theta_train[..9].try_into().expect("nine");
-    let aug = refine::fit_output_error(
+    let aug = crate::identify::output_error::fit_output_error(
         &segs,
         space(Some(e), signals[0].dt, speeds, &start_base, free, &theta_train[9..], &build),
         settings,
-        &refine::Until::converged(8),
+        &crate::identify::output_error::Until::converged(8),
         at_train.joined(at_test),
     )?;
     let model = build(&aug.theta);
@@ -626,8 +635,9 @@ pub fn diagnose(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::identify::refine::Transform;
-    use crate::model::{read_model, Model};
+    use crate::identify::space::Transform;
+    use crate::io::model_file::read_model;
+    use crate::model::Model;
     use std::path::Path;
 
     /// A time constant at the sampling interval, or a fraction at 0, is at the end of
@@ -659,7 +669,7 @@ mod tests {
             let Model::Belt(truth) = read_model(&file).unwrap().model else { panic!("a belt model") };
             let (segs, _) = refine::fittable_segments(&signals, &[true; 9]);
             let samples = segs.iter().map(|s| s.x.len()).sum();
-            let cost = refine::segments_cost(&truth, &segs, &settings);
+            let cost = crate::identify::output_error::segments_cost(&truth, &segs, &settings);
             assert!(refine::at_noise_floor(cost, samples), "{}: {cost} per sample", e.name());
         }
     }
@@ -694,11 +704,11 @@ mod tests {
         let (segs, _) = refine::fittable_segments(&signals, &free);
         let settings = crate::identify::sim_settings();
         let fit_within = |iters: u64| {
-            refine::fit_output_error(
+            crate::identify::output_error::fit_output_error(
                 &segs,
                 space(Some(e), signals[0].dt, refine::ranges(&signals), &base, &free, &[0.15, 0.05], &build),
                 &settings,
-                &refine::Until::converged(iters),
+                &crate::identify::output_error::Until::converged(iters),
                 None,
             )
             .unwrap()

@@ -245,7 +245,8 @@ fn compute(model: &BeltModel, signals: &[Signals], motion: bool) -> Residuals {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::{read_model, Model};
+    use crate::io::model_file::read_model;
+    use crate::model::Model;
     use std::path::Path;
 
     /// The law fit's residuals (the law evaluated at the kept slip samples alone, where no

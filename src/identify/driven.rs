@@ -1,4 +1,4 @@
-//! `identify` on the driven-mass rig (MODEL.md §3), `M q'' = u - F_f(q') - offset`.
+//! `identify` on the driven-mass rig (docs/model.md, the driven-mass rig), `M q'' = u - F_f(q') - offset`.
 //!
 //! The inverse dynamic model is linear in M, Fc, Fv and the offset, so they are found
 //! together by least squares on the measured force (IDIM-LS, as the EMPS benchmark's
@@ -11,14 +11,13 @@
 //! loop (the recording's controller, driven by its reference) against the measured
 //! position.
 
-use super::lm::LevenbergMarquardt;
-use super::refine::Transform;
-use crate::diagnose::driven::DrivenEffect;
+use super::space::{Param, Transform};
 use crate::error::{Error, InputError, Result};
 use crate::io::driven::{DrivenRecording, DrivenRigFile};
 use crate::model::{DrivenFriction, DrivenModel, DrivenRig};
 use crate::signal::{central_difference, iir, savgol, spectrum};
 use crate::sim::{self, driven::Loop, Settings};
+use crate::solver::lm::LevenbergMarquardt;
 use argmin::core::{Executor, Jacobian, Operator};
 use nalgebra::{DMatrix, DVector};
 
@@ -176,6 +175,24 @@ pub fn process(rec: &DrivenRecording, rig: &DrivenRigFile) -> Result<Processed> 
         p.u_rows[part as usize] = u;
     }
     Ok(p)
+}
+
+/// One effect of the driven-mass rig, on top of the base parameters [`BASE`].
+pub trait DrivenEffect: Sync + Send {
+    /// The name used in every file (docs/model.md, the driven-mass rig).
+    fn name(&self) -> &'static str;
+    fn params(&self) -> &'static [Param];
+    /// Base entries the effect takes over (held at their base values while it is fitted).
+    fn replaces(&self) -> &'static [usize] {
+        &[]
+    }
+    fn apply(&self, m: &mut DrivenModel, v: &[f64]);
+    /// Regressor candidates of the signature at velocities `qd`: the effect's missing
+    /// force should correlate with one of them. Each comes with the start it implies
+    /// from the coefficient it gets.
+    fn regressors(&self, base: &DrivenModel, qd: &[f64]) -> Vec<Vec<f64>>;
+    fn start(&self, base: &DrivenModel, which: usize, coef: f64, qd: &[f64]) -> Vec<f64>;
+    fn describe(&self, which: usize, qd: &[f64]) -> String;
 }
 
 /// The base model with the parameter vector `theta` (`BASE` order), then `effect`'s.
@@ -466,8 +483,7 @@ pub fn fit_force(family: Family, data: &[Processed], part: Part, start: &[f64]) 
     let j = res.jacobian_at(&theta, false).map_err(|e| fail(e.to_string()))?;
     let sigma2 = rss / (n - free.len()).max(1) as f64;
     let rv: Vec<f64> = r.iter().copied().collect();
-    let inflate =
-        (n as f64 / crate::diagnose::stats::effective(n, crate::diagnose::stats::lag_one(&rv))).sqrt();
+    let inflate = (n as f64 / crate::stats::effective(n, crate::stats::lag_one(&rv))).sqrt();
     let mut stderr = vec![f64::NAN; theta.len()];
     if let Some(cov) = j.tr_mul(&j).try_inverse() {
         for (k, &i) in free.iter().enumerate() {
@@ -551,27 +567,6 @@ pub fn closed_loop(
     }))
 }
 
-/// Everything `identify` found on driven-mass recordings.
-#[derive(Clone, Debug)]
-pub struct DrivenIdentified {
-    pub signals: Vec<Processed>,
-    pub base: ForceFit,
-    pub diagnosis: Option<crate::diagnose::driven::DrivenDiagnosis>,
-    pub base_loops: Vec<LoopScore>,
-    pub augmented_loops: Vec<LoopScore>,
-    pub warnings: Vec<String>,
-}
-
-impl DrivenIdentified {
-    pub fn augmented(&self) -> Option<&ForceFit> {
-        self.diagnosis.as_ref().and_then(|d| d.augmented.as_ref())
-    }
-    /// The fit exported as the model file: the augmented one when an effect was found.
-    pub fn exported(&self) -> &ForceFit {
-        self.augmented().unwrap_or(&self.base)
-    }
-}
-
 /// A model file for `fit`, with its standard errors and the recording's duration and rate.
 pub fn model_file(fit: &ForceFit, s: &Processed) -> crate::model::ModelFile {
     let stderr = fit
@@ -590,56 +585,4 @@ pub fn model_file(fit: &ForceFit, s: &Processed) -> crate::model::ModelFile {
             ..Default::default()
         },
     }
-}
-
-/// Load, process, fit, diagnose and validate driven-mass recordings.
-pub fn identify_driven(
-    recordings: &[std::path::PathBuf],
-    rig: &DrivenRigFile,
-    diagnose: bool,
-    progress: &mut dyn FnMut(&str),
-) -> Result<DrivenIdentified> {
-    let mut signals = Vec::new();
-    for path in recordings {
-        progress(&format!("loading {}", path.display()));
-        let rec = crate::io::driven::load_driven_recording(path, rig)?;
-        signals.push(process(&rec, rig)?);
-    }
-    let mut warnings = Vec::new();
-    for s in &signals {
-        let moving = s.qd.iter().filter(|v| v.abs() > 0.0).count();
-        let pos = s.qd.iter().filter(|v| **v > 0.0).count();
-        if pos == 0 || pos == moving {
-            warnings.push(format!(
-                "{}: the mass moves in one direction only; Fc and the offset cannot be told apart",
-                s.file
-            ));
-        }
-    }
-    progress("least squares on the inverse dynamic model");
-    // The base is solved exactly inside fit_force; its start is only the vector's shape.
-    let base = fit_force(Family { effect: None }, &signals, Part::All, &[0.0; BASE.len()])?;
-    let diagnosis = if diagnose {
-        progress("diagnosis");
-        Some(crate::diagnose::driven::diagnose_driven(&base, &signals)?)
-    } else {
-        None
-    };
-    let settings = super::sim_settings();
-    let loops = |m: &DrivenModel| -> Result<Vec<LoopScore>> {
-        signals.iter().filter_map(|s| closed_loop(m, s, rig, &settings)).collect()
-    };
-    progress("closed-loop validation");
-    let base_loops = loops(&base.model)?;
-    let augmented_loops = match diagnosis.as_ref().and_then(|d| d.augmented.as_ref()) {
-        Some(a) => loops(&a.model)?,
-        None => Vec::new(),
-    };
-    if rig.controller.is_none() {
-        warnings.push(format!(
-            "{}: no [controller]: the closed-loop validation is skipped (only the force is compared)",
-            rig.file
-        ));
-    }
-    Ok(DrivenIdentified { signals, base, diagnosis, base_loops, augmented_loops, warnings })
 }

@@ -130,7 +130,7 @@ pub fn validate(model: &BeltModel, sig: &Signals, settings: &Settings) -> Valida
     // stick phase implies (the block moves with the belt there, so x and y pin x, y and
     // w): a prediction from data before most of what it scores.
     let state_at = |(s0, e0): (usize, usize)| {
-        super::refine::estimate_state(model, sig, s0, s0 + (e0 - s0) / 2, settings)
+        crate::identify::shooting::estimate_state(model, sig, s0, s0 + (e0 - s0) / 2, settings)
     };
     let first = sig.sticks[0];
     let [x0, y0, w0] = state_at(first);

@@ -5,6 +5,7 @@
 //! link as an output is refused.
 
 pub mod driven;
+pub mod model_file;
 pub mod rig;
 pub mod tomlfile;
 

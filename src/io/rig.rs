@@ -1,4 +1,4 @@
-//! Rig files and recordings (MODEL.md §4).
+//! Rig files and recordings (the formats of README.md).
 //!
 //! A rig file describes one rig once for all its recordings: its kind, the constants
 //! that are known, how the CSV columns map to signals (scale and offset, volts to metres

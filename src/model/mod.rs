@@ -1,18 +1,15 @@
-//! The friction models of MODEL.md as types, in SI units.
+//! The friction models of docs/model.md as types, in SI units.
 //!
 //! A [`ModelFile`] is what `identify` exports and `simulate` reads: the rig, its
-//! friction law, the effects of MODEL.md §2 that are switched on, and optionally the
-//! settings of a simulation run. Field names are MODEL.md's (`Ts_p`, `Tinf_n`, `mu0`).
+//! friction law, the effects of docs/model.md (effects) that are switched on, and optionally the
+//! settings of a simulation run. Field names are docs/model.md's (`Ts_p`, `Tinf_n`, `mu0`).
 
-mod file;
 pub mod paper;
-
-pub use file::{parameter_names, parse_model, read_model, to_toml};
 
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
-/// The constants of the 2-DOF belt rig (MODEL.md §1).
+/// The constants of the 2-DOF belt rig (docs/model.md, the belt rig).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BeltRig {
@@ -169,7 +166,7 @@ pub struct PivotFriction {
     pub fp: f64,
 }
 
-/// The effects of MODEL.md §2 that are switched on (absent = off).
+/// The effects of docs/model.md (effects) that are switched on (absent = off).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Effects {
@@ -235,7 +232,7 @@ impl BeltSpeedRipple {
     }
 }
 
-/// The driven-mass rig (MODEL.md §3): `M q'' = u - F_f(q') - offset`.
+/// The driven-mass rig (docs/model.md, the driven-mass rig): `M q'' = u - F_f(q') - offset`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DrivenRig {
@@ -402,14 +399,3 @@ pub struct ModelFile {
     pub stderr: BTreeMap<String, f64>,
     pub simulation: SimulationSpec,
 }
-
-/// The built-in presets, by name.
-pub fn preset(name: &str) -> Option<ModelFile> {
-    match name {
-        "paper" => Some(paper::preset()),
-        _ => None,
-    }
-}
-
-/// Names accepted by [`preset`].
-pub const PRESETS: &[&str] = &["paper"];

@@ -1,4 +1,4 @@
-//! The paper's dimensionless form and its Fig. 10 preset (MODEL.md §1).
+//! The paper's dimensionless form and its Fig. 10 preset (docs/model.md, the belt rig).
 //!
 //! Time `tau = omega t` with `omega^2 = k1 / m`, lengths in `L`, forces in `k2 L`, so
 //! masses are in `k2 / omega^2`, velocities in `L omega` and dampers in `k2 / omega`. In
@@ -145,14 +145,6 @@ pub fn fig10() -> PaperParams {
     }
 }
 
-/// The built-in `paper` preset: Fig. 10 in unit scales (omega = 1, k2 = 1, L = 1,
-/// r = 1), from rest over t in [0, 5000]. The shipped `fixtures/models/paper.toml` is
-/// the one source; `fig10().to_si` must agree with it (tested).
-pub fn preset() -> ModelFile {
-    parse_model(include_str!("../../fixtures/models/paper.toml"), "preset paper")
-        .expect("the shipped preset parses")
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -164,34 +156,5 @@ mod tests {
         assert!((p.beta2 / p.mu0 - (p.beta3 - 1.0)).abs() < 0.005);
         let t0 = p.t_minus.eval(0.0);
         assert!((t0 - 5.94).abs() < 1e-12, "T-(0) = {t0}");
-    }
-
-    #[test]
-    fn si_round_trip_and_preset_file_agree() {
-        let path = format!("{}/fixtures/models/si_pos.toml", env!("CARGO_MANIFEST_DIR"));
-        let mf = read_model(std::path::Path::new(&path)).unwrap();
-        let Model::Belt(m) = &mf.model else { panic!() };
-        let (p, s) = PaperParams::from_si(m, 0.13, 0.01).unwrap();
-        // The SI rig has the paper's ratios.
-        assert!((p.alpha1 - 1.87).abs() < 1e-12 && (p.alpha2 - 0.72).abs() < 1e-12);
-        assert!((p.beta3 - 2.47).abs() < 1e-12 && (p.beta1 - 2.87).abs() < 1e-12);
-        let (back, vb) = p.to_si(&s).unwrap();
-        assert!((vb - 0.13).abs() < 1e-15);
-        let close = |a: f64, b: f64| (a - b).abs() <= 1e-13 * a.abs().max(b.abs()).max(1e-300);
-        assert!(close(back.rig.m, m.rig.m) && close(back.rig.j, m.rig.j) && close(back.rig.k3, m.rig.k3));
-        assert!(close(back.friction.t_minus.t1, m.friction.t_minus.t1));
-        let unit = Scales { omega: 1.0, k2: 1.0, length: 1.0, r: 1.0 };
-        let (fig, vb) = fig10().to_si(&unit).unwrap();
-        let Model::Belt(pre) = preset().model else { panic!() };
-        assert_eq!(preset().simulation.v_b, Some(vb));
-        for (a, b) in [
-            (fig.rig.m, pre.rig.m),
-            (fig.rig.j, pre.rig.j),
-            (fig.rig.k1, pre.rig.k1),
-            (fig.rig.k3, pre.rig.k3),
-        ] {
-            assert!(close(a, b), "{a} vs {b}");
-        }
-        assert_eq!(fig.friction, pre.friction);
     }
 }

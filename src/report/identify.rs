@@ -1,11 +1,12 @@
-//! The report of an identify run: the exported model, `summary.json` (MODEL.md §4),
+//! The report of an identify run: the exported model, `summary.json` (the formats of README.md),
 //! `report.md` and its figures, all written atomically into one folder.
 
 use super::{draw_panels, Panel, Series, FITTED, LIFTED, MEASURED, SIMULATED};
 use crate::error::Result;
 use crate::identify::fit::{predict, Fit, Obs, NAMES};
-use crate::identify::{named, observations, Identified};
-use crate::model::to_toml;
+use crate::identify::{named, observations};
+use crate::io::model_file::to_toml;
+use crate::pipeline::belt::Identified;
 use serde_json::json;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -88,7 +89,7 @@ fn augmented_json(id: &Identified, a: &crate::diagnose::Augmented) -> serde_json
     j
 }
 
-/// The summary: MODEL.md §4's fields and what the run measured on the way.
+/// The summary: the fields README.md's formats name, and what the run measured on the way.
 pub fn summary(id: &Identified) -> serde_json::Value {
     let fit = id.final_fit();
     let base = model_json(id, fit);

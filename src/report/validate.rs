@@ -6,8 +6,8 @@
 use super::identify::Written;
 use super::Folder;
 use crate::error::Result;
-use crate::identify::score::{BeltScore, DrivenScore, Scored, Whiteness};
 use crate::model::Model;
+use crate::pipeline::validate::{BeltScore, DrivenScore, Scored, Whiteness};
 use serde_json::json;
 use std::fmt::Write as _;
 use std::path::Path;

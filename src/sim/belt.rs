@@ -1,4 +1,4 @@
-//! The 2-DOF belt rig of MODEL.md §1 as a hybrid system, with every effect of §2.
+//! The 2-DOF belt rig of docs/model.md (the belt rig) as a hybrid system, with every effect of docs/model.md.
 //!
 //! State (component: meaning): 0 t, 1 x, 2 v, 3 y, 4 w, 5 s (sliding distance, for
 //! `fade`), 6 T~ (the lagged friction of `frictional_memory`), 7 W_f (work done by
@@ -24,7 +24,7 @@ pub const WF: usize = 7;
 pub const WD: usize = 8;
 pub const DIM: usize = 9;
 
-/// Width of the pivot's smoothed sign, MODEL.md §2 (`tanh(w / 1e-3)`).
+/// Width of the pivot's smoothed sign, docs/model.md (effects) (`tanh(w / 1e-3)`).
 const PIVOT_W: f64 = 1e-3;
 
 /// Stick, or slip in the direction of `v_rel`.
@@ -585,9 +585,8 @@ mod tests {
     /// ripple; and a ripple changed after the run began is followed.
     #[test]
     fn the_anchored_ripple_is_the_direct_one() {
-        let crate::model::Model::Belt(mut model) = crate::model::paper::preset().model else {
-            panic!("the preset is a belt model")
-        };
+        let unit = crate::model::paper::Scales { omega: 1.0, k2: 1.0, length: 1.0, r: 1.0 };
+        let (mut model, _) = crate::model::paper::fig10().to_si(&unit).unwrap();
         model.effects.belt_speed_ripple = Some(BeltSpeedRipple { eps: 0.05, f: 7.3, psi: 0.4 });
         let sys = BeltSystem::new(model.clone(), 0.13);
         let mut t = 0.0;

@@ -4,16 +4,16 @@
 //! signature), so that a user sees whether the model still holds and, if not, which
 //! effect the new data points to.
 
-use super::driven::{self as idd, LoopScore, Part, Processed};
-use super::reconstruct::Signals;
-use super::validate::{validate, Validation};
 use crate::diagnose::driven::{driven_library, DrivenCandidate};
 use crate::diagnose::residuals::Residuals;
-use crate::diagnose::stats::ljung_box;
 use crate::diagnose::{effects::library, Candidate, Z_SCREEN};
 use crate::error::{Error, Result};
+use crate::identify::driven::{self as idd, LoopScore, Part, Processed};
+use crate::identify::reconstruct::Signals;
+use crate::identify::validate::{validate, Validation};
 use crate::io::rig::{AnyRig, RigFile};
 use crate::model::{BeltModel, DrivenModel, Model, ModelFile};
+use crate::stats::ljung_box;
 use std::path::{Path, PathBuf};
 
 /// Lags of the Ljung-Box test on a residual.
@@ -99,7 +99,7 @@ pub fn score(
     progress: &mut dyn FnMut(&str),
 ) -> Result<Scored> {
     let rig = crate::io::rig::read_any_rig(rig_path)?;
-    let settings = super::sim_settings();
+    let settings = crate::identify::sim_settings();
     match (&mf.model, rig) {
         (Model::Belt(model), AnyRig::Belt(rig)) => {
             let diff = differing(model, &rig);
@@ -111,7 +111,7 @@ pub fn score(
                     diff.join(", ")
                 )));
             }
-            let signals = super::load_signals(recordings, &rig, progress)?;
+            let signals = crate::identify::load_signals(recordings, &rig, progress)?;
             progress("simulating against the recordings");
             let validations = signals.iter().map(|s| validate(model, s, &settings)).collect();
             progress("residual tests");

@@ -11,7 +11,7 @@
 //!
 //! ```
 //! use argmin::core::{Executor, Jacobian, Operator, Error};
-//! use frictionid::identify::lm::LevenbergMarquardt;
+//! use frictionid::solver::lm::LevenbergMarquardt;
 //! use nalgebra::{DMatrix, DVector};
 //!
 //! /// Fit y = a exp(-b t) to three points.

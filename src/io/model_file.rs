@@ -1,9 +1,11 @@
 //! Model files (TOML): reading with every error placed at its line and key, range
 //! checks on every constant, and writing back what `identify` exports.
 
-use super::*;
+use super::tomlfile::{self, check_belt_rig, Checks, Violation, ANY, FRACTION, NON_NEGATIVE, POSITIVE};
 use crate::error::InputError;
-use crate::io::tomlfile::{self, check_belt_rig, Checks, Violation, ANY, FRACTION, NON_NEGATIVE, POSITIVE};
+use crate::model::*;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::path::Path;
 
 #[derive(Serialize, Deserialize)]
@@ -257,6 +259,23 @@ pub fn parameter_names(model: &Model) -> Vec<String> {
     out
 }
 
+/// The built-in presets, by name. `paper` is Fig. 10 in unit scales (omega = 1, k2 = 1,
+/// L = 1, r = 1), from rest over t in [0, 5000]; the shipped
+/// `fixtures/models/paper.toml` is its one source, and `paper::fig10().to_si` must agree
+/// with it (tested).
+pub fn preset(name: &str) -> Option<ModelFile> {
+    match name {
+        "paper" => Some(
+            parse_model(include_str!("../../fixtures/models/paper.toml"), "preset paper")
+                .expect("the shipped preset parses"),
+        ),
+        _ => None,
+    }
+}
+
+/// Names accepted by [`preset`].
+pub const PRESETS: &[&str] = &["paper"];
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -277,5 +296,36 @@ mod tests {
         let e = parse_model(text, "rig.toml").unwrap_err();
         assert_eq!(e.line, Some(6), "{e}");
         assert_eq!(e.field.as_deref(), Some("k_1"), "{e}");
+    }
+
+    /// The paper's form converts the SI rig both ways, and its Fig. 10 in unit scales is
+    /// the shipped preset file.
+    #[test]
+    fn si_round_trip_and_preset_file_agree() {
+        let path = format!("{}/fixtures/models/si_pos.toml", env!("CARGO_MANIFEST_DIR"));
+        let mf = read_model(std::path::Path::new(&path)).unwrap();
+        let Model::Belt(m) = &mf.model else { panic!() };
+        let (p, s) = crate::model::paper::PaperParams::from_si(m, 0.13, 0.01).unwrap();
+        // The SI rig has the paper's ratios.
+        assert!((p.alpha1 - 1.87).abs() < 1e-12 && (p.alpha2 - 0.72).abs() < 1e-12);
+        assert!((p.beta3 - 2.47).abs() < 1e-12 && (p.beta1 - 2.87).abs() < 1e-12);
+        let (back, vb) = p.to_si(&s).unwrap();
+        assert!((vb - 0.13).abs() < 1e-15);
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-13 * a.abs().max(b.abs()).max(1e-300);
+        assert!(close(back.rig.m, m.rig.m) && close(back.rig.j, m.rig.j) && close(back.rig.k3, m.rig.k3));
+        assert!(close(back.friction.t_minus.t1, m.friction.t_minus.t1));
+        let unit = crate::model::paper::Scales { omega: 1.0, k2: 1.0, length: 1.0, r: 1.0 };
+        let (fig, vb) = crate::model::paper::fig10().to_si(&unit).unwrap();
+        let Model::Belt(pre) = preset("paper").unwrap().model else { panic!() };
+        assert_eq!(preset("paper").unwrap().simulation.v_b, Some(vb));
+        for (a, b) in [
+            (fig.rig.m, pre.rig.m),
+            (fig.rig.j, pre.rig.j),
+            (fig.rig.k1, pre.rig.k1),
+            (fig.rig.k3, pre.rig.k3),
+        ] {
+            assert!(close(a, b), "{a} vs {b}");
+        }
+        assert_eq!(fig.friction, pre.friction);
     }
 }

@@ -1,0 +1,3 @@
+//! Nonlinear least squares shared by every fitting stage.
+
+pub mod lm;
