@@ -250,8 +250,10 @@ fn named(opts: &SimulateOptions, e: crate::error::SimError) -> Error {
     }
 }
 
+/// Fraction of a run's samples in stick (mode 0).
 fn fraction(mode: &[i8]) -> f64 {
-    mode.iter().filter(|&&m| m == 0).count() as f64 / mode.len().max(1) as f64
+    use crate::identify::validate::{sim_sticks, stick_fraction};
+    stick_fraction(&sim_sticks(mode), mode.len())
 }
 
 /// A drive signal: CSV with columns `t` [s] and `u` [N], uniformly sampled.

@@ -52,56 +52,8 @@ fn main() -> ExitCode {
                 }
             })
         }
-        Command::Validate(opts) => with_spinner(|p| commands::validate(&opts, p)).map(|w| {
-            let s = &w.summary;
-            println!(
-                "NRMSE x {:.4}, v {:.4}; friction RMSE {:.4} N",
-                s["base"]["nrmse_x"].as_f64().unwrap_or(f64::NAN),
-                s["base"]["nrmse_v"].as_f64().unwrap_or(f64::NAN),
-                s["base"]["friction_rmse"].as_f64().unwrap_or(f64::NAN)
-            );
-            println!("effect the recordings point to: {}", s["flagged_effect"].as_str().unwrap_or("none"));
-            for f in &w.files {
-                println!("wrote {}", f.display());
-            }
-        }),
-        Command::Identify(opts) => with_spinner(|p| commands::identify(&opts, p)).map(|w| {
-            let s = &w.summary;
-            println!("stage: {}", s["stage"].as_str().unwrap_or(""));
-            if let Some(p) = s["base"]["params"].as_object() {
-                for (k, v) in p {
-                    let se = s["base"]["stderr"][k]
-                        .as_f64()
-                        .map_or("not identified".to_string(), |e| format!("± {e:.3e}"));
-                    println!("  {k:>7} = {:.6} {se}", v.as_f64().unwrap_or(f64::NAN));
-                }
-            }
-            let num = |k: &str| s["base"][k].as_f64().unwrap_or(f64::NAN);
-            if s["kind"] == "driven_mass" {
-                println!(
-                    "relative force error {:.3} %; closed loop: position fit {:.4} %, force error {:.2} %",
-                    num("relative_force_error_percent"),
-                    num("closed_loop_fit_percent"),
-                    num("closed_loop_force_error_percent")
-                );
-            } else {
-                println!(
-                    "short-horizon NRMSE x {:.4}, v {:.4}; friction RMSE {:.4} N",
-                    num("nrmse_x"),
-                    num("nrmse_v"),
-                    num("friction_rmse")
-                );
-            }
-            if !s["diagnosis"].is_null() {
-                println!("effect the model lacked: {}", s["selected_effect"].as_str().unwrap_or("none"));
-            }
-            for warn in s["warnings"].as_array().into_iter().flatten() {
-                println!("warning: {}", warn.as_str().unwrap_or(""));
-            }
-            for f in &w.files {
-                println!("wrote {}", f.display());
-            }
-        }),
+        Command::Validate(opts) => with_spinner(|p| commands::validate(&opts, p)).map(|w| print(&w)),
+        Command::Identify(opts) => with_spinner(|p| commands::identify(&opts, p)).map(|w| print(&w)),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -112,6 +64,16 @@ fn main() -> ExitCode {
                 _ => 1,
             })
         }
+    }
+}
+
+/// The result's lines and the files written.
+fn print(w: &frictionid::report::identify::Written) {
+    for line in &w.lines {
+        println!("{line}");
+    }
+    for f in &w.files {
+        println!("wrote {}", f.display());
     }
 }
 

@@ -449,7 +449,7 @@ impl Effect for PivotEffect {
     }
     fn signature(&self, _m: &BeltModel, r: &Residuals) -> Signature {
         let y: Vec<f64> = r.angle.iter().map(|a| a.1).collect();
-        let x: Vec<f64> = r.angle.iter().map(|a| -(a.0 / 1e-3).tanh()).collect();
+        let x: Vec<f64> = r.angle.iter().map(|a| PivotFriction::sign(a.0)).collect();
         match regression_z(&y, &[x], 0) {
             Some((fp, _, z)) => Signature {
                 z,

@@ -125,9 +125,9 @@ struct Family<'a> {
 
 impl Family<'_> {
     fn build(&self, theta: &[f64]) -> BeltModel {
-        let mut m = belt_model(self.rig, theta[..9].try_into().expect("nine base parameters"));
+        let mut m = belt_model(self.rig, &fit::base_of(theta));
         if let Some(e) = self.effect {
-            e.apply(&mut m, &theta[9..]);
+            e.apply(&mut m, fit::effect_of(theta));
         }
         m
     }
@@ -151,7 +151,7 @@ fn space<'a>(
     if let Some(e) = effect {
         for (k, t) in e.transforms(dt).into_iter().enumerate() {
             space.transform.push(t);
-            space.free.push(9 + k);
+            space.free.push(fit::N_BASE + k);
         }
     }
     space
@@ -329,7 +329,7 @@ fn round(
         // elsewhere), and its cost; the signature's start read on the base it is
         // stronger on.
         let law_base = |base: &[f64]| -> Params {
-            let mut law_base: Params = base[..9].try_into().expect("nine");
+            let mut law_base = fit::base_of(base);
             for i in (0..9).filter(|&i| free[i]) {
                 law_base[i] = data_start[i];
             }
@@ -389,17 +389,17 @@ fn round(
             // (a signature measured on one base only is read there): a fit that stalls
             // is tried again from the best start of the base it did not start on.
             let ((on, sig), (other, sig_other)) = if on_unrefined(k) {
-                ((&unrefined[..], &sigs_u[k].1), (&b.theta[..9], sig))
+                ((&unrefined[..], &sigs_u[k].1), (&b.theta[..fit::N_BASE], sig))
             } else {
-                ((&b.theta[..9], sig), (&unrefined[..], &sigs_u[k].1))
+                ((&b.theta[..fit::N_BASE], sig), (&unrefined[..], &sigs_u[k].1))
             };
             // The effect's starts on a base, each evaluated on the training part where the
             // fit starts (its velocity constants lifted by `space`). (Ranked by a rough
             // cost, see `crate::identify::output_error::Rough`; the start taken is then evaluated in full, from
             // there.)
             let score = |theta: Vec<f64>| {
-                let base: Params = theta[..9].try_into().expect("nine");
-                let theta = space(Some(e), dt, speeds, &base, free, &theta[9..], &build).theta;
+                let base = fit::base_of(&theta);
+                let theta = space(Some(e), dt, speeds, &base, free, fit::effect_of(&theta), &build).theta;
                 (crate::identify::output_error::rough(&build(&theta), &train, settings), theta)
             };
             let evaluated = |(r, theta): (crate::identify::output_error::Rough, Vec<f64>)| {
@@ -426,7 +426,8 @@ fn round(
             // it: it is taken only where no other start is left.
             let live = |theta: &[f64]| {
                 // (The velocity constants are lifted off zero by `space`.)
-                (0..9).all(|i| !free[i] || [2, 6, 7].contains(&i) || theta[i] > 1e-30) && !dead(theta)
+                (0..fit::N_BASE).all(|i| !free[i] || fit::SPEEDS.contains(&i) || theta[i] > 1e-30)
+                    && !dead(theta)
             };
             let best_live = |mut starts: Vec<(crate::identify::output_error::Rough, Vec<f64>)>| {
                 if starts.iter().any(|s| live(&s.1)) {
@@ -447,10 +448,10 @@ fn round(
             // there: such a candidate is not selected (`passes`), and a parameter out
             // there has no gradient to come back with (e^-15 of its slope).
             let fit_from = |start: crate::identify::output_error::Evaluation, iters: u64| {
-                let start_base: Params = start.theta[..9].try_into().expect("nine");
+                let start_base = fit::base_of(&start.theta);
                 crate::identify::output_error::fit_output_error(
                     &train,
-                    space(Some(e), dt, speeds, &start_base, free, &start.theta[9..], &build),
+                    space(Some(e), dt, speeds, &start_base, free, fit::effect_of(&start.theta), &build),
                     settings,
                     &scoring(iters, Some(dead.clone())),
                     Some(start),
@@ -513,7 +514,7 @@ fn round(
             // every candidate is scored against the better base (against the lower of
             // the two bases' held-out costs, both fits of the same model).
             if passes(&sc, bic(b.ssr), held_b, margin) {
-                let null: Params = c.theta[..9].try_into().expect("nine");
+                let null = fit::base_of(&c.theta);
                 let at_null =
                     crate::identify::output_error::evaluate(&build0, null.to_vec(), &train, settings, None);
                 if 2.0 * c.samples as f64 * at_null.cost_per_sample() < b.ssr {
@@ -596,7 +597,7 @@ pub fn diagnose(
     let speeds = refine::ranges(signals);
     let free: &[bool; 9] = &std::array::from_fn(|i| {
         let exercised = i == 8 || (i < 3 && pos) || ((3..8).contains(&i) && neg);
-        let unresolved = [2, 6, 7].contains(&i) && base[i] < speeds.floor;
+        let unresolved = fit::SPEEDS.contains(&i) && base[i] < speeds.floor;
         identified[i] || (exercised && !unresolved)
     });
     let (first, chosen) = round(rig, signals, None, base, unrefined, free, refined, settings)?;
@@ -611,19 +612,27 @@ pub fn diagnose(
     let (mut segs, test) = split(signals, free);
     segs.extend(test);
     let theta_train = at_train.theta.clone();
-    let start_base: Params = theta_train[..9].try_into().expect("nine");
+    let start_base = fit::base_of(&theta_train);
     let aug = crate::identify::output_error::fit_output_error(
         &segs,
-        space(Some(e), signals[0].dt, speeds, &start_base, free, &theta_train[9..], &build),
+        space(Some(e), signals[0].dt, speeds, &start_base, free, fit::effect_of(&theta_train), &build),
         settings,
         &crate::identify::output_error::Until::converged(8),
         at_train.joined(at_test),
     )?;
     let model = build(&aug.theta);
-    let aug_base: Params = aug.theta[..9].try_into().expect("nine");
+    let aug_base = fit::base_of(&aug.theta);
     // The second round: what the augmented model still leaves.
-    let (second, _) =
-        round(rig, signals, Some((e, &aug.theta[9..])), &aug_base, unrefined, free, None, settings)?;
+    let (second, _) = round(
+        rig,
+        signals,
+        Some((e, fit::effect_of(&aug.theta))),
+        &aug_base,
+        unrefined,
+        free,
+        None,
+        settings,
+    )?;
     rounds.push(second);
     Ok(Diagnosis {
         rounds,

@@ -107,7 +107,7 @@ fn compute(model: &BeltModel, signals: &[Signals], motion: bool) -> Residuals {
         // angle body at sample i, and the law's force for a branch magnitude there.
         let slip_at = |i: usize| {
             let v_rel = sig.v[i] - belt(sig.t[i]);
-            (v_rel.signum(), v_rel.abs(), rig.k3 * sig.y[i] + rig.c2 * sig.w[i])
+            (v_rel.signum(), v_rel.abs(), rig.dn(sig.y[i], sig.w[i]))
         };
         let force = |sign: f64, magnitude: f64, dn: f64| -sign * (magnitude + mu0 * dn).max(0.0);
         // Walk the recording once: lagged friction and the law, at the distance slid
@@ -164,15 +164,13 @@ fn compute(model: &BeltModel, signals: &[Signals], motion: bool) -> Residuals {
             let vb = belt(sig.t[i]);
             let v_rel = sig.v[i] - vb;
             let (sign, u) = (v_rel.signum(), v_rel.abs());
-            let h = 1e-6 * (u + 1e-3);
-            let slope = (model.branch(sign, u + h) - model.branch(sign, (u - h).max(0.0)))
-                / (u + h - (u - h).max(0.0));
+            let (branch, slope) = model.branch_slope(sign, u);
             out.slip.push(SlipSample {
                 t: t_off + sig.t[i],
                 u,
                 sign,
                 resid: r,
-                branch: model.branch(sign, u) * fade(sdist[i]),
+                branch: branch * fade(sdist[i]),
                 slope: slope * fade(sdist[i]),
                 a: sig.a[i],
                 s: sdist[i],
@@ -184,7 +182,7 @@ fn compute(model: &BeltModel, signals: &[Signals], motion: bool) -> Residuals {
             let i = b.sample;
             let stat = model.branch(b.sign, 0.0) * fade(sdist[i]) * dwell(b.stuck_for);
             let r = b.f_req - (-b.sign * (stat + mu0 * b.dn).max(0.0));
-            let dn = rig.k3 * sig.y[i] + rig.c2 * sig.w[i];
+            let dn = rig.dn(sig.y[i], sig.w[i]);
             let resid_lowpassed = sig.f[i] - (-b.sign * (stat + mu0 * dn).max(0.0));
             b2 += r * r;
             nb += 1;
@@ -227,7 +225,7 @@ fn compute(model: &BeltModel, signals: &[Signals], motion: bool) -> Residuals {
             let big_m = rig.big_m();
             for i in (sig.info.window..n.saturating_sub(sig.info.window)).step_by(stride) {
                 let v = if stuck(i) { belt(sig.t[i]) } else { sig.v[i] };
-                let pivot = e.pivot_friction.as_ref().map_or(0.0, |p| -p.fp * (sig.w[i] / 1e-3).tanh());
+                let pivot = e.pivot_friction.as_ref().map_or(0.0, |p| p.force(sig.w[i]));
                 let rhs = rig.k2 * (sig.x[i] - sig.y[i]) + rig.c1 * (v - sig.w[i])
                     - rig.k3 * sig.y[i]
                     - rig.c2 * sig.w[i]

@@ -8,25 +8,42 @@
 //! grid over those three and a linear least-squares solve at each point gives a start
 //! from which Levenberg-Marquardt converges without a guess from the user.
 
+use crate::model::{TMinus, TPlus};
 use crate::solver::lm::LevenbergMarquardt;
 use argmin::core::{Error as ArgminError, Executor, Jacobian, Operator, State};
 use nalgebra::{DMatrix, DVector};
 
 /// The names of the base model's friction parameters, in the order of [`Params`].
-pub const NAMES: [&str; 9] = ["Ts_p", "Tmin_p", "vmax_p", "Tinf_n", "A1", "A2", "t1", "t2", "mu0"];
-const TS_P: usize = 0;
-const TMIN_P: usize = 1;
-const VMAX_P: usize = 2;
-const TINF_N: usize = 3;
-const A1: usize = 4;
-const A2: usize = 5;
-const T1: usize = 6;
-const T2: usize = 7;
-const MU0: usize = 8;
-const POS: [usize; 3] = [TS_P, TMIN_P, VMAX_P];
-const NEG: [usize; 5] = [TINF_N, A1, A2, T1, T2];
+pub const NAMES: [&str; N_BASE] = ["Ts_p", "Tmin_p", "vmax_p", "Tinf_n", "A1", "A2", "t1", "t2", "mu0"];
+/// How many base parameters there are; an effect's parameters follow them in a vector.
+pub const N_BASE: usize = 9;
+pub const TS_P: usize = 0;
+pub const TMIN_P: usize = 1;
+pub const VMAX_P: usize = 2;
+pub const TINF_N: usize = 3;
+pub const A1: usize = 4;
+pub const A2: usize = 5;
+pub const T1: usize = 6;
+pub const T2: usize = 7;
+pub const MU0: usize = 8;
+/// The parameters of T+ and of T-.
+pub const POS: [usize; 3] = [TS_P, TMIN_P, VMAX_P];
+pub const NEG: [usize; 5] = [TINF_N, A1, A2, T1, T2];
+/// The velocity constants [m/s]; the others are forces, and mu0.
+pub const SPEEDS: [usize; 3] = [VMAX_P, T1, T2];
 
-pub type Params = [f64; 9];
+pub type Params = [f64; N_BASE];
+
+/// The base parameters at the head of `theta` (a vector whose effect parameters, if
+/// any, follow them).
+pub fn base_of(theta: &[f64]) -> Params {
+    theta[..N_BASE].try_into().expect("a vector that starts with the base parameters")
+}
+
+/// The effect's parameters after the base ones in `theta`.
+pub fn effect_of(theta: &[f64]) -> &[f64] {
+    &theta[N_BASE..]
+}
 
 /// One observation of the friction law.
 #[derive(Clone, Copy, Debug)]
@@ -49,24 +66,13 @@ pub struct Obs {
 fn law(p: &Params, o: &Obs) -> (f64, [f64; 9]) {
     let mut d = [0.0; 9];
     let t = if o.sign > 0.0 {
-        let (ts, tmin, vmax) = (p[TS_P], p[TMIN_P], p[VMAX_P]);
-        if o.u < vmax {
-            d[TS_P] = 1.0 - o.u / vmax;
-            d[TMIN_P] = o.u / vmax;
-            d[VMAX_P] = o.u * (ts - tmin) / (vmax * vmax);
-            ts - o.u * (ts - tmin) / vmax
-        } else {
-            d[TMIN_P] = 1.0;
-            tmin
-        }
+        let (t, g) = TPlus { ts_p: p[TS_P], tmin_p: p[TMIN_P], vmax_p: p[VMAX_P] }.gradient(o.u);
+        d[TS_P..=VMAX_P].copy_from_slice(&g);
+        t
     } else {
-        let (e1, e2) = ((-o.u / p[T1]).exp(), (-o.u / p[T2]).exp());
-        d[TINF_N] = 1.0;
-        d[A1] = e1;
-        d[A2] = e2;
-        d[T1] = p[A1] * e1 * o.u / (p[T1] * p[T1]);
-        d[T2] = p[A2] * e2 * o.u / (p[T2] * p[T2]);
-        p[TINF_N] + p[A1] * e1 + p[A2] * e2
+        let (t, g) = TMinus { tinf_n: p[TINF_N], a1: p[A1], a2: p[A2], t1: p[T1], t2: p[T2] }.gradient(o.u);
+        d[TINF_N..=T2].copy_from_slice(&g);
+        t
     };
     d[MU0] = o.dn;
     (t + p[MU0] * o.dn, d)
@@ -131,8 +137,7 @@ pub struct Fit {
     pub stderr: Params,
     pub identified: [bool; 9],
     pub warnings: Vec<String>,
-    /// Root-mean-square of the force residual [N] and the reduced chi-square.
-    pub rmse: f64,
+    /// The reduced chi-square.
     pub chi2: f64,
     pub iterations: u64,
     pub n_obs: usize,
@@ -218,13 +223,11 @@ pub fn fit(obs: &[Obs], prior: &Params) -> Result<Fit, String> {
     let j = problem.jacobian(&z).map_err(|e| e.to_string())?;
     let dof = (obs.len() as f64 - free.len() as f64).max(1.0);
     let chi2 = r.norm_squared() / dof;
-    let rmse =
-        (obs.iter().map(|o| (o.f - predict(&params, o)).powi(2)).sum::<f64>() / obs.len() as f64).sqrt();
     // The filters correlate the force over a slip phase: phases are the clusters.
     let clusters: Vec<usize> = obs.iter().map(|o| o.phase).collect();
     let spread = Spread { residuals: r.as_slice(), clusters: &clusters, resolution: 0.0, strict: false };
     let (stderr, identified) = uncertainty(&j, chi2, &spread, &free, &params, &mut warnings);
-    Ok(Fit { params, stderr, identified, warnings, rmse, chi2, iterations, n_obs: obs.len() })
+    Ok(Fit { params, stderr, identified, warnings, chi2, iterations, n_obs: obs.len() })
 }
 
 /// What the residuals of a fit say about its spread beyond the Jacobian: the residuals

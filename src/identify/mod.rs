@@ -19,7 +19,7 @@ use crate::error::{Error, InputError, Result};
 use crate::io::rig::{self, RigFile};
 use crate::model::{BeltFriction, BeltModel, Effects, TMinus, TPlus};
 use crate::sim::Settings;
-use fit::{Fit, Obs, NAMES};
+use fit::{Fit, Obs, A1, A2, MU0, NAMES, T1, T2, TINF_N, TMIN_P, TS_P, VMAX_P};
 use reconstruct::Signals;
 use std::collections::BTreeMap;
 
@@ -43,9 +43,9 @@ pub fn belt_model(rig: &crate::model::BeltRig, p: &fit::Params) -> BeltModel {
     BeltModel {
         rig: rig.clone(),
         friction: BeltFriction {
-            mu0: p[8],
-            t_plus: TPlus { ts_p: p[0], tmin_p: p[1], vmax_p: p[2] },
-            t_minus: TMinus { tinf_n: p[3], a1: p[4], a2: p[5], t1: p[6], t2: p[7] },
+            mu0: p[MU0],
+            t_plus: TPlus { ts_p: p[TS_P], tmin_p: p[TMIN_P], vmax_p: p[VMAX_P] },
+            t_minus: TMinus { tinf_n: p[TINF_N], a1: p[A1], a2: p[A2], t1: p[T1], t2: p[T2] },
         },
         effects: Effects::default(),
     }
@@ -84,8 +84,8 @@ pub fn observations(sig: &Signals, rig: &crate::model::BeltRig, offset: usize) -
 
 /// Whether the fit told T+ and T- at all: a branch is identified when any of its
 /// parameters is (one driven to its bound does not make the branch unseen).
-pub fn branches_identified(identified: &[bool; 9]) -> [bool; 2] {
-    [identified[..3].iter().any(|&b| b), identified[3..8].iter().any(|&b| b)]
+pub fn branches_identified(identified: &[bool; fit::N_BASE]) -> [bool; 2] {
+    [fit::POS.iter().any(|&i| identified[i]), fit::NEG.iter().any(|&i| identified[i])]
 }
 
 /// Friction observations of all recordings, slip phases counted across them.
@@ -105,26 +105,26 @@ pub fn all_observations(signals: &[Signals], rig: &crate::model::BeltRig) -> Vec
 /// force the recordings held in stick against it (`held_forces`, as (F_req, dN) from
 /// [`stick::held_forces`]): the data say it is at least that.
 fn mirror_missing(fit: &mut Fit, held_forces: &[(f64, f64)]) {
-    let mu0 = fit.params[8];
+    let mu0 = fit.params[MU0];
     // The largest force held in stick towards v_rel < 0 (upper limit, T-) and > 0 (T+).
     let held = |sign: f64| held_forces.iter().map(|&(f, dn)| -sign * f - mu0 * dn).fold(0.0f64, f64::max);
     let [pos, neg] = branches_identified(&fit.identified);
     let p = &mut fit.params;
     if !pos && neg {
-        p[0] = (p[3] + p[4] + p[5]).max(1.1 * held(1.0));
-        p[1] = p[3];
-        p[2] = 3.0 * p[7];
+        p[TS_P] = (p[TINF_N] + p[A1] + p[A2]).max(1.1 * held(1.0));
+        p[TMIN_P] = p[TINF_N];
+        p[VMAX_P] = 3.0 * p[T2];
     } else if !neg && pos {
-        let drop = (p[0] - p[1]).max(0.0);
-        p[3] = p[1];
-        p[4] = 0.5 * drop;
-        p[5] = 0.5 * drop;
-        p[6] = p[2] / 10.0;
-        p[7] = p[2];
-        let need = 1.1 * held(-1.0) - (p[3] + p[4] + p[5]);
+        let drop = (p[TS_P] - p[TMIN_P]).max(0.0);
+        p[TINF_N] = p[TMIN_P];
+        p[A1] = 0.5 * drop;
+        p[A2] = 0.5 * drop;
+        p[T1] = p[VMAX_P] / 10.0;
+        p[T2] = p[VMAX_P];
+        let need = 1.1 * held(-1.0) - (p[TINF_N] + p[A1] + p[A2]);
         if need > 0.0 {
-            p[4] += 0.5 * need;
-            p[5] += 0.5 * need;
+            p[A1] += 0.5 * need;
+            p[A2] += 0.5 * need;
         }
     }
 }
@@ -253,8 +253,8 @@ fn resolvable(rig: &RigFile, rec: &crate::io::rig::Recording) -> Result<()> {
 /// that value: fitted as a logarithm, a level near zero has no gradient to come back
 /// with, and the motion may well need it.
 fn lift_levels(p: &mut fit::Params) {
-    let statics = [p[0], p[3] + p[4] + p[5]];
-    for (i, branch) in [(0, 0), (1, 0), (3, 1), (4, 1), (5, 1)] {
+    let statics = [p[TS_P], p[TINF_N] + p[A1] + p[A2]];
+    for (i, branch) in [(TS_P, 0), (TMIN_P, 0), (TINF_N, 1), (A1, 1), (A2, 1)] {
         if p[i] < 1e-3 * statics[branch] {
             p[i] = 0.1 * statics[branch];
         }
@@ -306,8 +306,8 @@ pub fn fit_base(
         mirror_missing(&mut f, &held);
         if branches_identified(&f.identified) == [true; 2] && (10 * np <= nn || 10 * nn <= np) {
             let mut mirrored = f.clone();
-            for i in if 10 * np <= nn { 0..3 } else { 3..8 } {
-                mirrored.identified[i] = false;
+            for i in if 10 * np <= nn { &fit::POS[..] } else { &fit::NEG[..] } {
+                mirrored.identified[*i] = false;
             }
             mirror_missing(&mut mirrored, &held);
             f.params = mirrored.params;
@@ -318,8 +318,8 @@ pub fn fit_base(
     let mut start = prepared(equation_error.params);
     if let Some(u5) = u5 {
         let p = &mut start.params;
-        p[6] = p[6].max(u5);
-        p[7] = p[7].max(2.0 * p[6]);
+        p[T1] = p[T1].max(u5);
+        p[T2] = p[T2].max(2.0 * p[T1]);
     }
     // Other starts from the equation-error grid, for the refinement to rank by its own
     // cost; these keep their constants below the slowest guarded slip (the motion sees
@@ -331,7 +331,7 @@ pub fn fit_base(
     // kinetic end; one rising from a static value near zero is the few samples' noise).
     let mut own = equation_error.params;
     lift_levels(&mut own);
-    if own != start.params && own[0] >= own[1] {
+    if own != start.params && own[TS_P] >= own[TMIN_P] {
         alternatives.insert(0, own);
     }
     let refined = match stage {

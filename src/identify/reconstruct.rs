@@ -286,12 +286,19 @@ fn stick_threshold(v_rel: &[f64], sigma: f64, v_b: f64) -> f64 {
 /// Runs of `|v_rel| < threshold` at least `min_len` long: shorter runs are passages
 /// through zero (a reversal) or noise, not sticking.
 pub fn stick_phases(v_rel: &[f64], threshold: f64, min_len: usize) -> Vec<(usize, usize)> {
+    runs(v_rel.len(), min_len, |i| v_rel[i].abs() < threshold)
+}
+
+/// The runs of consecutive samples of `0..n` where `inside` holds, at least `min_len`
+/// long, as `[start, end)`: the one rule that cuts stick phases, from a recording's
+/// velocity ([`stick_phases`]) or a simulation's mode.
+pub fn runs(n: usize, min_len: usize, inside: impl Fn(usize) -> bool) -> Vec<(usize, usize)> {
     let mut out = Vec::new();
     let mut i = 0;
-    while i < v_rel.len() {
-        if v_rel[i].abs() < threshold {
+    while i < n {
+        if inside(i) {
             let s = i;
-            while i < v_rel.len() && v_rel[i].abs() < threshold {
+            while i < n && inside(i) {
                 i += 1;
             }
             if i - s >= min_len {
@@ -356,7 +363,7 @@ impl Signals {
 
     /// Normal-force change `dN = k3 y + c2 w` at sample i.
     pub fn dn(&self, rig: &crate::model::BeltRig, i: usize) -> f64 {
-        rig.k3 * self.y[i] + rig.c2 * self.w[i]
+        rig.dn(self.y[i], self.w[i])
     }
 }
 

@@ -4,7 +4,7 @@
 //! the fit goes on from, and how a long recording is fitted on a subset first.
 
 use super::belt_model;
-use super::fit::{uncertainty, Fit, Params, Spread};
+use super::fit::{base_of, uncertainty, Fit, Params, Spread, SPEEDS, TINF_N, TMIN_P, TS_P, VMAX_P};
 use super::output_error::*;
 use super::reconstruct::Signals;
 use super::shooting::{segments, Segment};
@@ -208,7 +208,7 @@ pub(crate) fn base_space<'a>(
     let Ranges { floor, ceiling, level } = ranges;
     let mut theta = base.to_vec();
     let mut transform = vec![Transform::Log; 9];
-    for i in [2, 6, 7] {
+    for i in SPEEDS {
         transform[i] = Transform::Between(floor, ceiling.max(4.0 * floor));
         let held = if i == 2 { floor } else { 0.1 * floor };
         theta[i] = theta[i].max(if free.contains(&i) { 2.0 * floor } else { held });
@@ -277,12 +277,12 @@ pub fn refine(
         ));
     }
     let (known, fastest) = (branch_support(signals, &start.identified), fastest_forward_slip(signals));
-    let build = |p: &[f64]| belt_model(rig, p.try_into().expect("nine parameters"));
+    let build = |p: &[f64]| belt_model(rig, &base_of(p));
     let speeds = ranges(signals);
     // Each start frees what it can move (a vmax_p it has below the fastest slip).
     let space = |theta: Vec<f64>| {
         let free = free_parameters(known, fastest, &theta);
-        base_space(theta[..].try_into().expect("nine parameters"), free, speeds, &build)
+        base_space(&base_of(&theta), free, speeds, &build)
     };
     let as_input = |e: crate::Error| match e {
         crate::Error::Fit(m) => data_error(m),
@@ -292,8 +292,8 @@ pub fn refine(
     // that fit sees the forward slip only between guard bands, and T+ may well level off
     // within the speeds the motion reaches.
     let mut start = start.clone();
-    if known[0] && start.params[2] >= fastest {
-        start.params[2] = 0.9 * fastest;
+    if known[0] && start.params[VMAX_P] >= fastest {
+        start.params[VMAX_P] = 0.9 * fastest;
     }
     let first = evaluate(&build, start.params.to_vec(), &segs, settings, None);
     let cost_before = first.cost_per_sample();
@@ -317,7 +317,7 @@ pub fn refine(
     let free = free_parameters(known, fastest, &theta0);
     let oe = fit_output_error(&segs, space(theta0), settings, &Until::converged(REFINE_ITERS), seed)
         .map_err(as_input)?;
-    let params: Params = oe.theta.clone().try_into().expect("nine parameters");
+    let params = base_of(&oe.theta);
     let j = oe.jacobian.clone().expect("asked for");
     let (chi2, iterations, samples) = (oe.chi2, oe.iterations, oe.samples);
     let mut warnings: Vec<String> = start
@@ -337,8 +337,8 @@ pub fn refine(
     let (mut stderr, mut identified) = uncertainty(&j, chi2, &spread, &free, &params, &mut warnings);
     // With vmax_p held at the fastest slip, Tmin_p is the line's value there: the slope
     // is what the data determine, not the model's constant.
-    if (!free.contains(&2) || params[2] >= 0.99 * fastest) && identified[1] {
-        for i in [1, 2] {
+    if (!free.contains(&VMAX_P) || params[VMAX_P] >= 0.99 * fastest) && identified[TMIN_P] {
+        for i in [TMIN_P, VMAX_P] {
             stderr[i] = f64::NAN;
             identified[i] = false;
         }
@@ -350,9 +350,9 @@ pub fn refine(
     }
     // A branch the motion identified after all is no longer reported missing.
     let stale = |w: &String| {
-        (identified[0] && w.starts_with("T+ is not identified"))
-            || (identified[3] && w.starts_with("T- is not identified"))
-            || (free.contains(&2) && w.starts_with("vmax_p is not identified"))
+        (identified[TS_P] && w.starts_with("T+ is not identified"))
+            || (identified[TINF_N] && w.starts_with("T- is not identified"))
+            || (free.contains(&VMAX_P) && w.starts_with("vmax_p is not identified"))
             || super::fit::NAMES
                 .iter()
                 .enumerate()
@@ -373,8 +373,7 @@ pub fn refine(
              the parameters may still be off their optimum, and no standard errors are given"
         ));
     }
-    let fit =
-        Fit { params, stderr, identified, warnings, rmse: start.rmse, chi2, iterations, n_obs: 2 * samples };
+    let fit = Fit { params, stderr, identified, warnings, chi2, iterations, n_obs: 2 * samples };
     Ok(Refined {
         fit,
         segments: segs.len(),
@@ -411,7 +410,7 @@ mod tests {
         let mut start = truth;
         start[3] *= 1.03;
         start[8] *= 0.98;
-        let build = |p: &[f64]| crate::identify::belt_model(&rig.rig, p.try_into().expect("nine"));
+        let build = |p: &[f64]| crate::identify::belt_model(&rig.rig, &base_of(p));
         let space = |theta: Vec<f64>| Space {
             theta,
             free: vec![3, 4, 8],

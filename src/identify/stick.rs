@@ -102,7 +102,7 @@ pub(crate) fn held_forces(s: &Signals) -> Vec<(f64, f64)> {
             let motion = fit_motion(s, lo, hi)?;
             Some((0..=32).map(move |k| {
                 let [x, y, w] = motion.at(s.t[lo] + (s.t[hi] - s.t[lo]) * k as f64 / 32.0);
-                (rig.k1 * x + rig.k2 * (x - y) + rig.c1 * (s.v_b - w), rig.k3 * y + rig.c2 * w)
+                (rig.k1 * x + rig.k2 * (x - y) + rig.c1 * (s.v_b - w), rig.dn(y, w))
             }))
         })
         .flatten()
@@ -212,7 +212,7 @@ pub fn breakaways(s: &Signals) -> Vec<Breakaway> {
                 t,
                 stuck_for: t - stuck_since,
                 f_req: rig.k1 * x + rig.k2 * (x - y) + rig.c1 * (s.v_b - wv),
-                dn: rig.k3 * y + rig.c2 * wv,
+                dn: rig.dn(y, wv),
                 sign,
             })
         })

@@ -27,11 +27,11 @@ pub struct Cycles {
 
 /// Cycle statistics from stick phases (sample ranges) of a displacement record.
 pub fn cycles(x: &[f64], sticks: &[(usize, usize)], dt: f64) -> Cycles {
-    let stuck: usize = sticks.iter().map(|(s, e)| e - s).sum();
+    let stick_fraction = stick_fraction(sticks, x.len());
     let starts: Vec<usize> = sticks.iter().map(|s| s.0).collect();
     let count = starts.len().saturating_sub(1);
     if count == 0 {
-        return Cycles { stick_fraction: stuck as f64 / x.len().max(1) as f64, ..Default::default() };
+        return Cycles { stick_fraction, ..Default::default() };
     }
     let period = (starts[count] - starts[0]) as f64 * dt / count as f64;
     let amplitude = starts
@@ -42,25 +42,17 @@ pub fn cycles(x: &[f64], sticks: &[(usize, usize)], dt: f64) -> Cycles {
         })
         .sum::<f64>()
         / count as f64;
-    Cycles { stick_fraction: stuck as f64 / x.len() as f64, period, amplitude, count }
+    Cycles { stick_fraction, period, amplitude, count }
 }
 
 /// Stick phases of a simulated run (its mode column).
 pub fn sim_sticks(mode: &[i8]) -> Vec<(usize, usize)> {
-    let mut out = Vec::new();
-    let mut i = 0;
-    while i < mode.len() {
-        if mode[i] == 0 {
-            let s = i;
-            while i < mode.len() && mode[i] == 0 {
-                i += 1;
-            }
-            out.push((s, i));
-        } else {
-            i += 1;
-        }
-    }
-    out
+    super::reconstruct::runs(mode.len(), 1, |i| mode[i] == 0)
+}
+
+/// Fraction of `n` samples inside the stick phases `sticks`.
+pub fn stick_fraction(sticks: &[(usize, usize)], n: usize) -> f64 {
+    sticks.iter().map(|(s, e)| e - s).sum::<usize>() as f64 / n.max(1) as f64
 }
 
 /// Accumulates `||y - y_sim||^2` and the spread of y for an NRMSE over many pieces.

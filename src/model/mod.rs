@@ -35,6 +35,12 @@ pub struct BeltRig {
 }
 
 impl BeltRig {
+    /// The normal-force change `dN = k3 y + c2 w` at the angle body's displacement `y`
+    /// and velocity `w` (at the legs).
+    pub fn dn(&self, y: f64, w: f64) -> f64 {
+        self.k3 * y + self.c2 * w
+    }
+
     /// The angle body's equivalent mass at the legs, `M = J / r^2`.
     pub fn big_m(&self) -> f64 {
         self.j / (self.r * self.r)
@@ -61,10 +67,33 @@ pub struct TPlus {
 }
 
 impl TPlus {
-    /// Branch magnitude at slip speed `u`; for `u < 0` the line is extended so that the
-    /// right-hand side stays smooth across the switching surface.
+    /// Branch magnitude at slip speed `u`.
     pub fn eval(&self, u: f64) -> f64 {
-        self.ts_p - u.min(self.vmax_p) * (self.ts_p - self.tmin_p) / self.vmax_p
+        self.value_slope(u).0
+    }
+    /// The magnitude at `u` and its slope in `u`: the line below `vmax_p` (extended for
+    /// `u < 0`), `Tmin_p` from there on.
+    pub fn value_slope(&self, u: f64) -> (f64, f64) {
+        if u < self.vmax_p {
+            self.line(u)
+        } else {
+            (self.tmin_p, 0.0)
+        }
+    }
+    /// The line below `vmax_p` at any `u`, and its slope: the piece a simulation stays on
+    /// up to the kink, so that its right-hand side is smooth across the switching surface.
+    pub fn line(&self, u: f64) -> (f64, f64) {
+        let slope = (self.ts_p - self.tmin_p) / self.vmax_p;
+        (self.ts_p - slope * u, -slope)
+    }
+    /// The magnitude at `u >= 0` and its derivatives in (`Ts_p`, `Tmin_p`, `vmax_p`).
+    pub fn gradient(&self, u: f64) -> (f64, [f64; 3]) {
+        let (ts, tmin, vmax) = (self.ts_p, self.tmin_p, self.vmax_p);
+        if u < vmax {
+            (ts - u * (ts - tmin) / vmax, [1.0 - u / vmax, u / vmax, u * (ts - tmin) / (vmax * vmax)])
+        } else {
+            (tmin, [0.0, 1.0, 0.0])
+        }
     }
 }
 
@@ -84,7 +113,18 @@ pub struct TMinus {
 
 impl TMinus {
     pub fn eval(&self, u: f64) -> f64 {
-        self.tinf_n + self.a1 * (-u / self.t1).exp() + self.a2 * (-u / self.t2).exp()
+        self.value_slope(u).0
+    }
+    /// The magnitude at `u` and its slope in `u` (analytic for any `u`).
+    pub fn value_slope(&self, u: f64) -> (f64, f64) {
+        let (e1, e2) = ((-u / self.t1).exp(), (-u / self.t2).exp());
+        (self.tinf_n + self.a1 * e1 + self.a2 * e2, -self.a1 / self.t1 * e1 - self.a2 / self.t2 * e2)
+    }
+    /// The magnitude at `u` and its derivatives in (`Tinf_n`, `A1`, `A2`, `t1`, `t2`).
+    pub fn gradient(&self, u: f64) -> (f64, [f64; 5]) {
+        let (e1, e2) = ((-u / self.t1).exp(), (-u / self.t2).exp());
+        let d = [1.0, e1, e2, self.a1 * e1 * u / (self.t1 * self.t1), self.a2 * e2 * u / (self.t2 * self.t2)];
+        (self.tinf_n + self.a1 * e1 + self.a2 * e2, d)
     }
 }
 
@@ -166,6 +206,19 @@ pub struct PivotFriction {
     pub fp: f64,
 }
 
+impl PivotFriction {
+    /// Width of the smoothed sign [m/s].
+    pub const WIDTH: f64 = 1e-3;
+    /// The smoothed `-sgn(w)` the pivot's friction follows.
+    pub fn sign(w: f64) -> f64 {
+        -(w / Self::WIDTH).tanh()
+    }
+    /// The pivot's force on the angle body at its velocity `w`.
+    pub fn force(&self, w: f64) -> f64 {
+        self.fp * Self::sign(w)
+    }
+}
+
 /// The effects of docs/model.md (effects) that are switched on (absent = off).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -198,13 +251,17 @@ impl BeltModel {
     /// Branch magnitude for slip direction `sign` (+1: `v_rel > 0`, T+; -1: T-) at
     /// slip speed `u`, with the `stribeck` effect in place of the linear branch.
     pub fn branch(&self, sign: f64, u: f64) -> f64 {
+        self.branch_slope(sign, u).0
+    }
+    /// [`BeltModel::branch`] and its slope in `u`.
+    pub fn branch_slope(&self, sign: f64, u: f64) -> (f64, f64) {
         if sign > 0.0 {
             match &self.effects.stribeck {
-                Some(s) => s.eval(u),
-                None => self.friction.t_plus.eval(u),
+                Some(s) => s.eval_slope(u),
+                None => self.friction.t_plus.value_slope(u),
             }
         } else {
-            self.friction.t_minus.eval(u)
+            self.friction.t_minus.value_slope(u)
         }
     }
 

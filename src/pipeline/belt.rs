@@ -122,8 +122,8 @@ fn within_scales(p: &fit::Params, signals: &[Signals], rig: &crate::model::BeltR
     let dn = signals.iter().map(|s| rig.k3 * s.y_scale + rig.c2 * s.v_b.abs()).fold(0.0, f64::max);
     for (i, name) in NAMES.iter().enumerate() {
         let (scale, unit) = match i {
-            2 | 6 | 7 => (speed, "m/s, the fastest slip"),
-            8 => (force / dn.max(f64::MIN_POSITIVE), ", the largest spring force over the largest dN"),
+            _ if fit::SPEEDS.contains(&i) => (speed, "m/s, the fastest slip"),
+            fit::MU0 => (force / dn.max(f64::MIN_POSITIVE), ", the largest spring force over the largest dN"),
             _ => (force, "N, the largest spring force"),
         };
         if !(p[i].is_finite() && p[i] >= 0.0 && p[i] <= ABSURD * scale.max(f64::MIN_POSITIVE)) {

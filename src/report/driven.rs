@@ -52,6 +52,41 @@ pub(crate) fn measures(relative: f64, rms: f64, samples: usize, loops: &[LoopSco
     })
 }
 
+/// What the terminal shows of a driven-mass identify: the base model's parameters, its
+/// force and closed-loop errors, the effect found, the warnings.
+fn terminal(id: &DrivenIdentified) -> Vec<String> {
+    let f = &id.base;
+    let mut out = vec!["stage: least-squares".to_string()];
+    let mut rows: Vec<(&str, f64, f64)> = f
+        .names
+        .iter()
+        .zip(&f.theta)
+        .zip(&f.stderr_effective)
+        .filter(|((_, v), _)| v.is_finite())
+        .map(|((n, v), s)| (n.as_str(), *v, *s))
+        .collect();
+    out.extend(super::identify::parameter_lines(&mut rows));
+    let mean = |g: fn(&LoopScore) -> f64| {
+        let l = &id.base_loops;
+        if l.is_empty() {
+            f64::NAN
+        } else {
+            l.iter().map(g).sum::<f64>() / l.len() as f64
+        }
+    };
+    out.push(format!(
+        "relative force error {:.3} %; closed loop: position fit {:.4} %, force error {:.2} %",
+        f.relative_error_percent(),
+        mean(|l| l.fit_percent),
+        mean(|l| l.force_error_percent)
+    ));
+    if let Some(d) = &id.diagnosis {
+        out.push(format!("effect the model lacked: {}", d.selected.as_deref().unwrap_or("none")));
+    }
+    out.extend(id.warnings.iter().map(|w| format!("warning: {w}")));
+    out
+}
+
 pub fn summary(id: &DrivenIdentified) -> serde_json::Value {
     let d = id.diagnosis.as_ref();
     json!({
@@ -106,7 +141,7 @@ pub fn write(mut folder: super::Folder, id: &DrivenIdentified) -> Result<Written
         }
     }
     folder.put("report.md", markdown(id).as_bytes())?;
-    Ok(Written { files: folder.commit()?, summary })
+    Ok(Written { files: folder.commit()?, summary, lines: terminal(id) })
 }
 
 /// A signal of one recording at the samples the fit uses.

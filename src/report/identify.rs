@@ -3,26 +3,57 @@
 
 use super::{draw_panels, Panel, Series, FITTED, LIFTED, MEASURED, SIMULATED};
 use crate::error::Result;
-use crate::identify::fit::{predict, Fit, Obs, NAMES};
-use crate::identify::{named, observations};
+use crate::identify::fit::{Fit, NAMES, N_BASE};
+use crate::identify::{belt_model, named};
 use crate::io::model_file::to_toml;
 use crate::pipeline::belt::Identified;
 use serde_json::json;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-/// What was written.
+/// What was written, and what the terminal shows of it.
 #[derive(Debug)]
 pub struct Written {
     pub files: Vec<PathBuf>,
     pub summary: serde_json::Value,
+    /// The run's result in a few lines (parameters, errors, the effect, warnings).
+    pub lines: Vec<String>,
 }
 
-/// RMSE [N] of the reconstructed friction force against a parameter vector, over the
-/// slip samples and breakaways of every recording.
-pub fn friction_rmse(id: &Identified, p: &crate::identify::fit::Params) -> f64 {
-    let obs: Vec<Obs> = id.signals.iter().flat_map(|s| observations(s, &id.rig.rig, 0)).collect();
-    (obs.iter().map(|o| (o.f - predict(p, o)).powi(2)).sum::<f64>() / obs.len().max(1) as f64).sqrt()
+/// One line a parameter, in the order of their names: the value and its standard
+/// error, or "not identified" where none is given.
+pub(crate) fn parameter_lines(rows: &mut [(&str, f64, f64)]) -> Vec<String> {
+    rows.sort_by(|a, b| a.0.cmp(b.0));
+    rows.iter()
+        .map(|(k, v, s)| {
+            let se = if s.is_finite() { format!("± {s:.3e}") } else { "not identified".to_string() };
+            format!("  {k:>7} = {v:.6} {se}")
+        })
+        .collect()
+}
+
+/// What the terminal shows of a belt-rig identify: the base model's parameters, its
+/// short-horizon errors, the effect found, the warnings.
+fn terminal(id: &Identified) -> Vec<String> {
+    let fit = id.final_fit();
+    let mut out =
+        vec![format!("stage: {}", if id.refined.is_some() { "output-error" } else { "equation-error" })];
+    let mut rows: Vec<(&str, f64, f64)> =
+        NAMES.iter().enumerate().map(|(i, n)| (*n, fit.params[i], fit.stderr[i])).collect();
+    out.extend(parameter_lines(&mut rows));
+    let n = id.validations.len().max(1) as f64;
+    let rmse = crate::diagnose::residuals::residuals(&belt_model(&id.rig.rig, &fit.params), &id.signals)
+        .friction_rmse;
+    out.push(format!(
+        "short-horizon NRMSE x {:.4}, v {:.4}; friction RMSE {rmse:.4} N",
+        id.validations.iter().map(|v| v.nrmse_x).sum::<f64>() / n,
+        id.validations.iter().map(|v| v.nrmse_v).sum::<f64>() / n,
+    ));
+    if let Some(d) = &id.diagnosis {
+        out.push(format!("effect the model lacked: {}", d.selected.as_deref().unwrap_or("none")));
+    }
+    out.extend(id.warnings.iter().map(|w| format!("warning: {w}")));
+    out
 }
 
 /// The error measures of one model: short-horizon and long NRMSE and fit, friction and
@@ -78,8 +109,8 @@ fn augmented_json(id: &Identified, a: &crate::diagnose::Augmented) -> serde_json
         .collect();
     for (k, p) in e.params().iter().enumerate() {
         let key = format!("{}.{}", a.effect, p.name);
-        params.insert(key.clone(), a.fit.theta[9 + k]);
-        let s = a.fit.stderr[9 + k];
+        params.insert(key.clone(), a.fit.theta[N_BASE + k]);
+        let s = a.fit.stderr[N_BASE + k];
         stderr.insert(key, if s.is_finite() { json!(s) } else { json!(null) });
     }
     let mut j = measures(&id.signals, &a.model, &id.augmented_validations);
@@ -125,7 +156,7 @@ pub fn summary(id: &Identified) -> serde_json::Value {
         })),
         "equation_error": {
             "params": named(&id.equation_error.params),
-            "friction_rmse": friction_rmse(id, &id.equation_error.params),
+            "friction_rmse": crate::diagnose::residuals::residuals(&belt_model(&id.rig.rig, &id.equation_error.params), &id.signals).friction_rmse,
             "chi2": id.equation_error.chi2,
             "iterations": id.equation_error.iterations,
         },
@@ -170,7 +201,7 @@ pub fn write(mut folder: super::Folder, id: &Identified) -> Result<Written> {
         folder.add(phase_figure(&out, s, v)?);
     }
     folder.put("report.md", markdown(id, &summary).as_bytes())?;
-    Ok(Written { files: folder.commit()?, summary })
+    Ok(Written { files: folder.commit()?, summary, lines: terminal(id) })
 }
 
 fn markdown(id: &Identified, summary: &serde_json::Value) -> String {

@@ -20,6 +20,30 @@ fn params_json(m: &Model) -> serde_json::Value {
     v.ok().and_then(|v| serde_json::to_value(v).ok()).unwrap_or(serde_json::Value::Null)
 }
 
+/// What the terminal shows of a validate run: the model's errors and the effect the
+/// recordings point to.
+fn terminal(sc: &Scored) -> Vec<String> {
+    let mean = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
+    let (x, v, rmse, flagged) = match sc {
+        Scored::Belt(b) => (
+            mean(&b.validations.iter().map(|v| v.nrmse_x).collect::<Vec<_>>()),
+            mean(&b.validations.iter().map(|v| v.nrmse_v).collect::<Vec<_>>()),
+            b.residuals.friction_rmse,
+            &b.flagged,
+        ),
+        Scored::DrivenMass(d) => (
+            mean(&d.loops.iter().map(|l| l.nrmse_q).collect::<Vec<_>>()),
+            mean(&d.loops.iter().map(|l| l.nrmse_qd).collect::<Vec<_>>()),
+            d.rms,
+            &d.flagged,
+        ),
+    };
+    vec![
+        format!("NRMSE x {x:.4}, v {v:.4}; friction RMSE {rmse:.4} N"),
+        format!("effect the recordings point to: {}", flagged.as_deref().unwrap_or("none")),
+    ]
+}
+
 pub fn summary(sc: &Scored, model_path: &Path) -> serde_json::Value {
     let (kind, mut base, effects, flagged, white, recordings) = match sc {
         Scored::Belt(b) => (
@@ -102,7 +126,7 @@ pub fn write(mut folder: Folder, sc: &Scored, model_path: &Path) -> Result<Writt
         folder.add(f);
     }
     folder.put("report.md", md.as_bytes())?;
-    Ok(Written { files: folder.commit()?, summary })
+    Ok(Written { files: folder.commit()?, summary, lines: terminal(sc) })
 }
 
 fn whiteness_line(md: &mut String, w: &Whiteness) {

@@ -24,9 +24,6 @@ pub const WF: usize = 7;
 pub const WD: usize = 8;
 pub const DIM: usize = 9;
 
-/// Width of the pivot's smoothed sign, docs/model.md (effects) (`tanh(w / 1e-3)`).
-const PIVOT_W: f64 = 1e-3;
-
 /// Stick, or slip in the direction of `v_rel`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Phase {
@@ -195,7 +192,7 @@ impl BeltSystem {
 
     fn pivot(&self, w: f64) -> f64 {
         match &self.model.effects.pivot_friction {
-            Some(p) => -p.fp * (w / PIVOT_W).tanh(),
+            Some(p) => p.force(w),
             None => 0.0,
         }
     }
@@ -248,8 +245,7 @@ impl BeltSystem {
         let sign = mode.phase.sign();
         if self.linear_branch(mode.phase) {
             let tp = &self.model.friction.t_plus;
-            let slope = (tp.ts_p - tp.tmin_p) / tp.vmax_p;
-            return if mode.past_vmax { (tp.tmin_p, 0.0) } else { (tp.ts_p - slope * u, -slope) };
+            return if mode.past_vmax { (tp.tmin_p, 0.0) } else { tp.line(u) };
         }
         // Beyond u = 0 (the far side of the switching surface, reached only inside a
         // step) T- continues analytically, which keeps the steps that straddle the
@@ -258,17 +254,11 @@ impl BeltSystem {
         if sign < 0.0 {
             let tm = &self.model.friction.t_minus;
             if u >= 0.0 || -u / tm.t1.min(tm.t2) < 30.0 {
-                let (e1, e2) = ((-u / tm.t1).exp(), (-u / tm.t2).exp());
-                return (tm.tinf_n + tm.a1 * e1 + tm.a2 * e2, -tm.a1 / tm.t1 * e1 - tm.a2 / tm.t2 * e2);
+                return tm.value_slope(u);
             }
         }
         let uc = u.max(0.0);
-        let (t, slope) = if sign > 0.0 {
-            self.model.effects.stribeck.as_ref().expect("T+ is linear or Stribeck").eval_slope(uc)
-        } else {
-            let tm = &self.model.friction.t_minus;
-            (tm.eval(uc), -tm.a1 / tm.t1 * (-uc / tm.t1).exp() - tm.a2 / tm.t2 * (-uc / tm.t2).exp())
-        };
+        let (t, slope) = self.model.branch_slope(sign, uc);
         (if u < 0.0 { t + slope * u } else { t }, slope)
     }
 
@@ -276,7 +266,7 @@ impl BeltSystem {
     /// while in contact.
     fn contact(&self, mode: &Mode, x: &[f64; DIM], vb: f64) -> f64 {
         let r = &self.model.rig;
-        let dn = r.k3 * x[Y] + r.c2 * x[W];
+        let dn = r.dn(x[Y], x[W]);
         let t = match &self.model.effects.frictional_memory {
             Some(_) => x[TM],
             None => self.branch_piece(mode, mode.phase.sign() * (x[V] - vb)).0 * self.fade(x[S]),
@@ -289,7 +279,7 @@ impl BeltSystem {
         let (vb, vbd, _) = self.belt(x[T]);
         let r = &self.model.rig;
         let sign = mode.phase.sign();
-        let dn_rate = r.k3 * x[W] + r.c2 * dx[W];
+        let dn_rate = r.dn(x[W], dx[W]);
         let t_rate = match &self.model.effects.frictional_memory {
             Some(_) => dx[TM],
             None => {
@@ -322,8 +312,8 @@ impl BeltSystem {
         let f_req = self.f_req(x, vb, vbd);
         let f_req_rate = r.m * vbdd + r.k1 * vb + r.k2 * (vb - x[W]) + r.c1 * (vbd - w_rate);
         let mu0 = self.model.friction.mu0;
-        let dn = r.k3 * x[Y] + r.c2 * x[W];
-        let dn_rate = r.k3 * x[W] + r.c2 * w_rate;
+        let dn = r.dn(x[Y], x[W]);
+        let dn_rate = r.dn(x[W], w_rate);
         let fade = self.fade(x[S]);
         let (dw, dw_rate) = self.dwell(x[T] - mode.since);
         let limit = |sign: f64| {
