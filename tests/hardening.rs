@@ -62,7 +62,9 @@ fn a_killed_run_leaves_the_previous_report_intact() {
     let second: Vec<String> = snapshot(&whole).into_keys().collect();
     std::fs::remove_dir_all(&whole).unwrap();
     let (mut intact, mut replaced) = (0, 0);
-    for share in [0.1, 0.4, 0.7, 0.9, 0.95, 0.98, 0.99, 1.0, 1.02] {
+    // (The length was measured once, beside other tests: the early kills fall inside the
+    // run however much faster the later runs go.)
+    for share in [0.05, 0.1, 0.2, 0.4, 0.7, 0.9, 0.95, 0.98, 0.99, 1.0, 1.02] {
         let mut child = identify_cmd("effect_fade_noisy.csv", &out)
             .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::null())

@@ -267,7 +267,7 @@ pub fn score(d: &Draw, tr: &frictionid::sim::BeltTrajectory, id: &Identified) ->
         let base = frictionid::identify::belt_model(&d.model.rig, &r.fit.params);
         o.base_ratio = r.cost_of(&base, &settings) / true_cost;
         o.cost_ratio = r.cost_of(&exported, &settings) / true_cost;
-        o.capped = r.fit.warnings.iter().any(|w| w.contains("cap"));
+        o.capped = r.fit.warnings.iter().any(|w| w.about == frictionid::identify::fit::About::Capped);
     }
     let sign = if d.v_b > 0.0 { -1.0 } else { 1.0 };
     o.curve_error = curve_error(&d.model, &exported, tr, d.v_b, sign);

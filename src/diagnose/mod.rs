@@ -30,17 +30,19 @@ pub mod driven;
 pub mod effects;
 pub mod law;
 pub mod residuals;
+mod scoring;
 
 use crate::error::Result;
 use crate::identify::fit::{self, Params};
 use crate::identify::output_error::OeFit;
 use crate::identify::refine;
 use crate::identify::space::Space;
-use crate::identify::{all_observations, belt_model, reconstruct::Signals};
+use crate::identify::{belt_model, reconstruct::Signals};
 use crate::model::{BeltModel, BeltRig};
 use crate::sim::Settings;
 use effects::{library, Effect};
 use rayon::prelude::*;
+use scoring::{added, passes, split, Scored};
 
 /// z-score above which a signature makes its effect a candidate (one-sided p 1.3e-3).
 pub const Z_SCREEN: f64 = 3.0;
@@ -174,46 +176,10 @@ pub fn screen(
     (sigs, res)
 }
 
-/// The parameters an effect adds to the base model (less those it replaces).
-fn added(e: &dyn Effect) -> f64 {
-    e.params().len() as f64 - e.replaces().len() as f64
-}
-
 /// The effect a round selects (its index in the library), its fit's end on the training
 /// part and that model on the held-out part.
 type Chosen =
     Option<(usize, crate::identify::output_error::Evaluation, crate::identify::output_error::Evaluation)>;
-
-/// A fitted candidate's scores: its BIC (up to a constant common to all fits, and
-/// independent of the base), its held-out cost, whether an effect parameter ended at the
-/// end of its range, and its fit's end on the training and held-out parts.
-struct Scored {
-    criterion: f64,
-    held: f64,
-    bounded: bool,
-    train: crate::identify::output_error::Evaluation,
-    test: crate::identify::output_error::Evaluation,
-}
-
-/// The segments the candidates are fitted on (those starting in the first two thirds of
-/// each recording) and those they are scored on (the rest).
-fn split(
-    signals: &[Signals],
-    free: &[bool; 9],
-) -> (Vec<crate::identify::shooting::Segment>, Vec<crate::identify::shooting::Segment>) {
-    let (segs, _) = refine::fittable_segments(signals, free);
-    segs.into_iter().partition(|s| s.position < 2.0 / 3.0)
-}
-
-/// Whether a candidate beats a base of BIC `base_bic` and held-out cost `held_b` on both
-/// counts. (An effect whose fit ended at the end of a parameter's range, a time constant
-/// at the sampling interval, was stopped by the range, not by the data: it stands in for
-/// something else and is not selected.)
-fn passes(c: &Scored, base_bic: f64, held_b: f64, margin: f64) -> bool {
-    !c.bounded
-        && c.criterion - base_bic < -BIC_MARGIN
-        && (held_b - c.held) / held_b.max(f64::MIN_POSITIVE) > margin
-}
 
 /// One round: screen, fit the strongest candidates, select by BIC and held-out error.
 #[allow(clippy::too_many_arguments)]
@@ -228,8 +194,6 @@ fn round(
     settings: &Settings,
 ) -> Result<(Round, Chosen)> {
     let lib = library();
-    let dt = signals[0].dt;
-    let speeds = refine::ranges(signals);
     let mut model = belt_model(rig, base);
     if let Some((e, v)) = base_effect {
         e.apply(&mut model, v);
@@ -256,16 +220,6 @@ fn round(
     let present =
         |k: usize| if misfit { sigs[k].1.measured || sigs_u[k].1.measured } else { strength(k) > Z_SCREEN };
     let mut order: Vec<usize> = (0..sigs.len()).filter(|&k| present(k)).collect();
-    // Whether candidate `k`'s signature is read on the equation-error base: where it is
-    // measured only there, or stronger there.
-    let on_unrefined = |k: usize| {
-        let (zu, zr) = (&sigs_u[k].1, &sigs[k].1);
-        if zu.measured != zr.measured {
-            zu.measured
-        } else {
-            zu.z > zr.z
-        }
-    };
     order.sort_by(|&a, &b| strength(b).total_cmp(&strength(a)));
     if !misfit {
         order.truncate(MAX_FITTED);
@@ -274,8 +228,9 @@ fn round(
     let mut scored: Vec<Option<Scored>> = (0..sigs.len()).map(|_| None).collect();
     let mut base_scores = None;
     if !order.is_empty() && base_effect.is_none() {
-        let (train, test) = split(signals, free);
-        if train.is_empty() || test.is_empty() {
+        let Some(sc) =
+            scoring::Scoring::new(rig, signals, free, base, unrefined, settings, &lib, &sigs, &sigs_u)
+        else {
             return Ok((
                 Round {
                     candidates,
@@ -285,63 +240,11 @@ fn round(
                 },
                 None,
             ));
-        }
-        let data_start = fit::start(&all_observations(signals, rig), base);
-        // The scoring fits (of the base and the candidates on the training part) need
-        // their BIC (below) to a tenth of its margin, no more: a step gaining less than
-        // that, N ln(c / c') < 0.1 margin = 1, ends them. A BIC difference below 2 is
-        // "not worth more than a bare mention" (Kass and Raftery 1995), and the margin
-        // itself is 10. (The selected effect's refit on all data is resolved as
-        // identify's is.)
-        let n_train = 2.0 * train.iter().map(|s| s.x.len()).sum::<usize>() as f64;
-        let score_ftol = 0.1 * BIC_MARGIN / n_train;
-        let none = Family { rig, effect: None };
-        let build0 = |t: &[f64]| none.build(t);
-        let scoring = |iters: u64, stop: Option<crate::identify::output_error::ThetaStop>| {
-            crate::identify::output_error::Until { iters, ftol: score_ftol, stop, stderr: false }
         };
-        // The base alone fitted on the training part from `p` (evaluated there already,
-        // `seed`), and a model's held-out cost.
-        let fit_base = |p: &Params, seed: Option<crate::identify::output_error::Evaluation>| {
-            crate::identify::output_error::fit_output_error(
-                &train,
-                space(None, dt, speeds, p, free, &[], &build0),
-                settings,
-                &scoring(10, None),
-                seed,
-            )
-        };
-        let held_out =
-            |theta: &[f64]| crate::identify::output_error::segments_cost(&build0(theta), &test, settings);
+        let margin = sc.margin;
         // (From the refinement's end, where it is at `base`, on the training part.)
-        let mut b = fit_base(base, refined.and_then(|r| r.end.on(&r.segs, &train)))?;
-        // BIC of a Gaussian likelihood with the variance fitted too, N ln(ssr / N), less
-        // a constant: to first order, at a cost of 1 per sample, the chi-square
-        // difference; independent of the noise scale the recording's estimate gives; and
-        // off the floor the misfit the base leaves counts as noise, so that a gain a base
-        // far from its data would make with any extra freedom is not taken for an effect.
-        let bic = |ssr: f64| n_train * ssr.max(f64::MIN_POSITIVE).ln();
-        let test_samples: usize = test.iter().map(|s| s.x.len()).sum();
-        let mut held_b = held_out(&b.theta);
-        let margin = 3.0 * (2.0f64 / (2.0 * test_samples as f64)).sqrt();
-        // The equation-error fit of base and effect `k` together, from the data's own
-        // start (the base's parameters where the candidates move them, the base fit's
-        // elsewhere), and its cost; the signature's start read on the base it is
-        // stronger on.
-        let law_base = |base: &[f64]| -> Params {
-            let mut law_base = fit::base_of(base);
-            for i in (0..9).filter(|&i| free[i]) {
-                law_base[i] = data_start[i];
-            }
-            law_base
-        };
-        let law_fit = |k: usize, base: &Params| {
-            let e = lib[sigs[k].0].as_ref();
-            let fam = Family { rig, effect: Some(e) };
-            let build = |t: &[f64]| fam.build(t);
-            let sig = if on_unrefined(k) { &sigs_u[k].1 } else { &sigs[k].1 };
-            law::fit_law(&space(Some(e), dt, speeds, base, free, &sig.start, &build), signals, 100)
-        };
+        let mut b = sc.fit_base(base, refined.and_then(|r| r.end.on(&r.segs, &sc.train)))?;
+        let mut held_b = sc.held_out(&b.theta);
         // Off the noise floor the z-scores do not rank signatures within a factor two
         // of the strongest (as at the floor, where a leader stands only with twice the
         // next one's): those are fitted in the order of their law fits' BIC, all on the
@@ -355,9 +258,9 @@ fn round(
             let lead = strength(order[0]);
             let close = order.iter().take_while(|&&k| strength(k) >= 0.5 * lead).count();
             if close > 1 {
-                let at = law_base(&b.theta);
+                let at = sc.law_base(&b.theta);
                 for &k in &order[..close] {
-                    laws[k] = Some((law_fit(k, &at), at));
+                    laws[k] = Some((sc.law_fit(k, &at), at));
                 }
                 let criterion = |k: usize| {
                     let p = added(lib[sigs[k].0].as_ref());
@@ -372,140 +275,16 @@ fn round(
         for (rank, &k) in order.iter().enumerate() {
             // A leader that passed with a signature at least twice the next one's
             // stands (when the z-scores rank at all): the weaker ones are not fitted.
-            let led = scored.iter().flatten().any(|c| passes(c, bic(b.ssr), held_b, margin));
+            let led = scored.iter().flatten().any(|c| passes(c, sc.bic(b.ssr), held_b, margin));
             if !misfit && rank > 0 && led && sigs[order[0]].1.z >= 2.0 * sigs[k].1.z {
                 break;
             }
-            let (li, sig) = &sigs[k];
-            let e = lib[*li].as_ref();
-            let fam = Family { rig, effect: Some(e) };
-            let build = |t: &[f64]| fam.build(t);
-            // Starts: the effect's starts on both bases (the refinement may have absorbed
-            // the effect into the branches, a static value raised by a spike at zero
-            // speed, where the equation-error fit had not), each read from that base's
-            // residuals, and the equation-error fit of base and effect together from the
-            // data's own start. The start the training data like best, then the fit from
-            // there. `on` is the base the signature is stronger on, `other` the other
-            // (a signature measured on one base only is read there): a fit that stalls
-            // is tried again from the best start of the base it did not start on.
-            let ((on, sig), (other, sig_other)) = if on_unrefined(k) {
-                ((&unrefined[..], &sigs_u[k].1), (&b.theta[..fit::N_BASE], sig))
-            } else {
-                ((&b.theta[..fit::N_BASE], sig), (&unrefined[..], &sigs_u[k].1))
-            };
-            // The effect's starts on a base, each evaluated on the training part where the
-            // fit starts (its velocity constants lifted by `space`). (Ranked by a rough
-            // cost, see `crate::identify::output_error::Rough`; the start taken is then evaluated in full, from
-            // there.)
-            let score = |theta: Vec<f64>| {
-                let base = fit::base_of(&theta);
-                let theta = space(Some(e), dt, speeds, &base, free, fit::effect_of(&theta), &build).theta;
-                (crate::identify::output_error::rough(&build(&theta), &train, settings), theta)
-            };
-            let evaluated = |(r, theta): (crate::identify::output_error::Rough, Vec<f64>)| {
-                crate::identify::output_error::evaluate(&build, theta, &train, settings, Some(r))
-            };
-            let on_base = |p: &[f64],
-                           sig: &effects::Signature|
-             -> Vec<(crate::identify::output_error::Rough, Vec<f64>)> {
-                e.starts(sig).into_iter().map(|st| score(p.iter().cloned().chain(st).collect())).collect()
-            };
-            let at = law_base(&b.theta);
-            let law_start = match laws[k].take() {
-                Some((l, base)) if base == at => l.theta,
-                _ => law_fit(k, &at).theta,
-            };
-            // An effect parameter at the end of its range.
-            let transforms = e.transforms(dt);
-            let dead: crate::identify::output_error::ThetaStop =
-                std::sync::Arc::new(move |theta: &[f64]| {
-                    transforms.iter().enumerate().any(|(j, t)| t.at_bound(theta[9 + j]))
-                });
-            // A start with a free parameter at the end of its range (an amplitude the
-            // equation-error fit drove to zero) has no derivative there and cannot leave
-            // it: it is taken only where no other start is left.
-            let live = |theta: &[f64]| {
-                // (The velocity constants are lifted off zero by `space`.)
-                (0..fit::N_BASE).all(|i| !free[i] || fit::SPEEDS.contains(&i) || theta[i] > 1e-30)
-                    && !dead(theta)
-            };
-            let best_live = |mut starts: Vec<(crate::identify::output_error::Rough, Vec<f64>)>| {
-                if starts.iter().any(|s| live(&s.1)) {
-                    starts.retain(|s| live(&s.1));
-                }
-                starts.into_iter().min_by(|a, b| a.0.cost.total_cmp(&b.0.cost)).map(evaluated)
-            };
-            // The starts on both bases: where the signature is weaker the base may
-            // already sit next to the effect's optimum (or, for an effect the data do
-            // not hold, next to the base's own, which the fit then finds at once).
-            let starts_on = on_base(on, sig);
-            let starts_other = on_base(other, sig_other);
-            let mut starts: Vec<_> = starts_on.iter().chain(&starts_other).cloned().collect();
-            starts.push(score(law_start));
-            let first = best_live(starts).expect("the law start at least");
-            let first_on_other = starts_other.iter().any(|s| s.1 == first.theta);
-            // A fit that drives an effect parameter to the end of its range is ended
-            // there: such a candidate is not selected (`passes`), and a parameter out
-            // there has no gradient to come back with (e^-15 of its slope).
-            let fit_from = |start: crate::identify::output_error::Evaluation, iters: u64| {
-                let start_base = fit::base_of(&start.theta);
-                crate::identify::output_error::fit_output_error(
-                    &train,
-                    space(Some(e), dt, speeds, &start_base, free, fit::effect_of(&start.theta), &build),
-                    settings,
-                    &scoring(iters, Some(dead.clone())),
-                    Some(start),
-                )
-            };
-            let mut c = fit_from(first, 15)?;
-            // The model on the held-out part, and its cost there.
-            let on_test = |c: &OeFit| {
-                crate::identify::output_error::evaluate(&build, c.theta.clone(), &test, settings, None)
-            };
-            let mut at_test = on_test(&c);
-            // A fit that ends above the base's own cost on training has stalled in a
-            // valley: it is tried again from the best start on the base it did not start
-            // on (with the starts read from that base's residuals), and the better stands.
-            // (Not one that ended at the end of a parameter's range: the data drove the
-            // effect out of the model.)
-            if c.cost_per_sample > b.cost_per_sample && !dead(&c.theta) {
-                let retry = if first_on_other { starts_on } else { starts_other };
-                if let Some(start) = best_live(retry) {
-                    let again = fit_from(start, 15)?;
-                    if again.ssr < c.ssr {
-                        c = again;
-                        at_test = on_test(&c);
-                    }
-                }
-            }
-            // A candidate that explains more than half of the base model's cost above the
-            // noise floor leads, and unless it already predicts the held-out part to the
-            // noise it is fitted on until it stops improving: a leader left short of its
-            // optimum would be scored, and refitted, from the wrong place, and only one
-            // at the noise floor ends the search (below).
-            if !refine::at_noise_floor(c.cost_per_sample, c.samples)
-                && !refine::at_noise_floor(at_test.cost_per_sample(), test_samples)
-                && c.cost_per_sample - 1.0 < 0.5 * (b.cost_per_sample - 1.0)
-            {
-                let more = fit_from(c.end.clone(), 40)?;
-                if more.ssr < c.ssr {
-                    c = more;
-                    at_test = on_test(&c);
-                }
-            }
-            let extra = added(e);
-            let held_c = at_test.cost_per_sample();
-            let mut sc = Scored {
-                criterion: bic(c.ssr) + extra * n_train.ln(),
-                held: held_c,
-                bounded: dead(&c.theta),
-                train: c.end.clone(),
-                test: at_test,
-            };
+            let e = lib[sigs[k].0].as_ref();
+            let (mut cs, c) = sc.candidate(k, &b, laws[k].take())?;
             // Only one that passes can be selected and refitted from its end (against a
             // base refitted below, passing only gets harder): the others' Jacobians go.
-            if !passes(&sc, bic(b.ssr), held_b, margin) {
-                sc.train = sc.train.without_jacobian();
+            if !passes(&cs, sc.bic(b.ssr), held_b, margin) {
+                cs.train = cs.train.without_jacobian();
             }
             // A candidate that passes is checked against the base it may have found: its
             // base parameters without the effect. A joint fit can leave the base's valley
@@ -513,15 +292,21 @@ fn round(
             // riding on a T- moved elsewhere); then the base is refitted from there, and
             // every candidate is scored against the better base (against the lower of
             // the two bases' held-out costs, both fits of the same model).
-            if passes(&sc, bic(b.ssr), held_b, margin) {
+            if passes(&cs, sc.bic(b.ssr), held_b, margin) {
                 let null = fit::base_of(&c.theta);
-                let at_null =
-                    crate::identify::output_error::evaluate(&build0, null.to_vec(), &train, settings, None);
+                let none = Family { rig, effect: None };
+                let at_null = crate::identify::output_error::evaluate(
+                    &|t: &[f64]| none.build(t),
+                    null.to_vec(),
+                    &sc.train,
+                    settings,
+                    None,
+                );
                 if 2.0 * c.samples as f64 * at_null.cost_per_sample() < b.ssr {
-                    let b2 = fit_base(&null, Some(at_null))?;
+                    let b2 = sc.fit_base(&null, Some(at_null))?;
                     if b2.ssr < b.ssr {
                         b = b2;
-                        held_b = held_b.min(held_out(&b.theta));
+                        held_b = held_b.min(sc.held_out(&b.theta));
                     }
                 }
             }
@@ -531,21 +316,21 @@ fn round(
                 .params()
                 .iter()
                 .enumerate()
-                .map(|(j, p)| (p.name.to_string(), c.theta[9 + j], c.stderr[9 + j]))
+                .map(|(j, p)| (p.name.to_string(), c.theta[fit::N_BASE + j], c.stderr[fit::N_BASE + j]))
                 .collect();
             cand.heldout_margin = Some(margin);
             // An effect that explains the recording, or predicts its held-out part, down
             // to the noise leaves no other one anything to explain: the rest are not
             // fitted.
-            let ends = passes(&sc, bic(b.ssr), held_b, margin)
+            let ends = passes(&cs, sc.bic(b.ssr), held_b, margin)
                 && (refine::at_noise_floor(c.cost_per_sample, c.samples)
-                    || refine::at_noise_floor(held_c, test_samples));
-            scored[k] = Some(sc);
+                    || refine::at_noise_floor(cs.held, sc.test_samples));
+            scored[k] = Some(cs);
             if ends {
                 break;
             }
         }
-        base_scores = Some((bic(b.ssr), held_b, margin));
+        base_scores = Some((sc.bic(b.ssr), held_b, margin));
     }
     // Every fitted candidate scored against the final base; the lowest BIC of those
     // that pass is selected.

@@ -34,6 +34,32 @@ pub const SPEEDS: [usize; 3] = [VMAX_P, T1, T2];
 
 pub type Params = [f64; N_BASE];
 
+/// What a warning of a fit is about, so that a later fit can retract it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum About {
+    /// A parameter the data do not identify (a branch by its first parameter: `TS_P`
+    /// for T+, `TINF_N` for T-): retracted by a fit that identifies it.
+    Unidentified(usize),
+    /// This fit's own uncertainties: a fit that computes its own replaces them.
+    Uncertainty,
+    /// A fit that stopped at its iteration cap.
+    Capped,
+    Other,
+}
+
+/// A fit's warning: what the data cannot tell, in words, and what it is about.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Warning {
+    pub about: About,
+    pub text: String,
+}
+
+impl Warning {
+    pub fn new(about: About, text: impl Into<String>) -> Warning {
+        Warning { about, text: text.into() }
+    }
+}
+
 /// The base parameters at the head of `theta` (a vector whose effect parameters, if
 /// any, follow them).
 pub fn base_of(theta: &[f64]) -> Params {
@@ -136,7 +162,7 @@ pub struct Fit {
     /// Standard errors (NaN for a parameter that was not identified).
     pub stderr: Params,
     pub identified: [bool; 9],
-    pub warnings: Vec<String>,
+    pub warnings: Vec<Warning>,
     /// The reduced chi-square.
     pub chi2: f64,
     pub iterations: u64,
@@ -178,16 +204,16 @@ pub fn fit(obs: &[Obs], prior: &Params) -> Result<Fit, String> {
         ));
     }
     if !pos {
-        warnings.push(format!(
+        warnings.push(Warning::new(About::Unidentified(TS_P), format!(
             "T+ is not identified: {n_pos} samples slip with v_rel > 0 (a recording with the belt at v_b < 0 exercises it); \
              its values are the start values"
-        ));
+        )));
     }
     if !neg {
-        warnings.push(format!(
+        warnings.push(Warning::new(About::Unidentified(TINF_N), format!(
             "T- is not identified: {n_neg} samples slip with v_rel < 0 (a recording with the belt at v_b > 0 exercises it); \
              its values are the start values"
-        ));
+        )));
     }
     let mut start = initial(obs, prior, pos, neg);
     let mut free: Vec<usize> = Vec::new();
@@ -204,10 +230,10 @@ pub fn fit(obs: &[Obs], prior: &Params) -> Result<Fit, String> {
     if pos && start[VMAX_P] >= umax_pos {
         start[VMAX_P] = umax_pos;
         free.retain(|&i| i != VMAX_P);
-        warnings.push(format!(
+        warnings.push(Warning::new(About::Unidentified(VMAX_P), format!(
             "vmax_p is not identified: the slip never reached the end of the linear branch (fastest {umax_pos:.4} m/s); \
              it is held there and Tmin_p extrapolates the line"
-        ));
+        )));
     }
     let problem = Problem { obs, free: free.clone(), fixed: start };
     let z0 = DVector::from_iterator(free.len(), free.iter().map(|&i| start[i].max(1e-12).ln()));
@@ -297,7 +323,7 @@ pub fn uncertainty(
     spread: &Spread,
     free: &[usize],
     params: &Params,
-    warnings: &mut Vec<String>,
+    warnings: &mut Vec<Warning>,
 ) -> (Params, [bool; 9]) {
     let mut stderr = [f64::NAN; 9];
     let mut identified = [false; 9];
@@ -308,30 +334,39 @@ pub fn uncertainty(
     let top = norms.iter().cloned().fold(0.0, f64::max);
     let live: Vec<usize> = (0..j.ncols()).filter(|&k| norms[k] > 1e-12 * top).collect();
     for k in (0..j.ncols()).filter(|k| !live.contains(k)) {
-        warnings.push(format!("{} is not identified: the fit drove it to its bound", NAMES[free[k]]));
+        warnings.push(Warning::new(
+            About::Unidentified(free[k]),
+            format!("{} is not identified: the fit drove it to its bound", NAMES[free[k]]),
+        ));
     }
     let free: Vec<usize> = live.iter().map(|&k| free[k]).collect();
     let j = j.select_columns(&live);
     let Some(cov) = covariance(&j, chi2, spread) else {
-        warnings.push("the Jacobian is singular: no standard errors (parameters not identifiable)".into());
+        warnings.push(Warning::new(
+            About::Other,
+            "the Jacobian is singular: no standard errors (parameters not identifiable)",
+        ));
         return (stderr, identified);
     };
     for (k, &i) in free.iter().enumerate() {
         let se_z = cov[(k, k)].sqrt();
         identified[i] = se_z.is_finite();
         if se_z < spread.resolution {
-            warnings.push(format!(
+            warnings.push(Warning::new(About::Other, format!(
                 "{} has no standard error: the one computed ({:.1e} of its value) is below what the simulation resolves ({:.1e})",
                 NAMES[i], se_z, spread.resolution
-            ));
+            )));
             continue;
         }
         stderr[i] = params[i] * se_z;
         if se_z > 0.5 {
-            warnings.push(format!(
-                "{} is poorly identified: standard error {:.0} % of its value",
-                NAMES[i],
-                100.0 * se_z
+            warnings.push(Warning::new(
+                About::Uncertainty,
+                format!(
+                    "{} is poorly identified: standard error {:.0} % of its value",
+                    NAMES[i],
+                    100.0 * se_z
+                ),
             ));
         }
     }
@@ -341,11 +376,11 @@ pub fn uncertainty(
         let sep = (params[T1].ln() - params[T2].ln()).abs();
         let se = (cov[(k1, k1)] + cov[(k2, k2)] - 2.0 * cov[(k1, k2)]).sqrt();
         if sep < 2.0 * se || corr.abs() > 0.995 {
-            warnings.push(format!(
+            warnings.push(Warning::new(About::Uncertainty, format!(
                 "t1 and t2 are not separated by the data (ln t2/t1 = {sep:.3} against a standard error of {se:.3}, \
                  correlation {corr:.3}): the two exponentials act as one{}",
                 if spread.strict { "; A1, A2, t1 and t2 have no standard error, the curve over the speeds reached is what the data determine" } else { "" }
-            ));
+            )));
             if spread.strict {
                 for i in [A1, A2, T1, T2] {
                     stderr[i] = f64::NAN;
@@ -504,7 +539,13 @@ mod tests {
             })
             .collect();
         let fit = fit(&obs, &TRUTH).unwrap();
-        assert!(fit.warnings.iter().any(|w| w.starts_with("T+ is not identified")), "{:?}", fit.warnings);
+        assert!(
+            fit.warnings
+                .iter()
+                .any(|w| w.about == About::Unidentified(TS_P) && w.text.starts_with("T+ is not identified")),
+            "{:?}",
+            fit.warnings
+        );
         assert!(!fit.identified[TS_P] && fit.identified[TINF_N]);
     }
 }

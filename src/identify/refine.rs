@@ -4,7 +4,7 @@
 //! the fit goes on from, and how a long recording is fitted on a subset first.
 
 use super::belt_model;
-use super::fit::{base_of, uncertainty, Fit, Params, Spread, SPEEDS, TINF_N, TMIN_P, TS_P, VMAX_P};
+use super::fit::{base_of, uncertainty, About, Fit, Params, Spread, Warning, SPEEDS, TMIN_P, VMAX_P};
 use super::output_error::*;
 use super::reconstruct::Signals;
 use super::shooting::{segments, Segment};
@@ -320,12 +320,8 @@ pub fn refine(
     let params = base_of(&oe.theta);
     let j = oe.jacobian.clone().expect("asked for");
     let (chi2, iterations, samples) = (oe.chi2, oe.iterations, oe.samples);
-    let mut warnings: Vec<String> = start
-        .warnings
-        .iter()
-        .filter(|w| !w.contains("poorly identified") && !w.contains("not separated"))
-        .cloned()
-        .collect();
+    let mut warnings: Vec<Warning> =
+        start.warnings.iter().filter(|w| w.about != About::Uncertainty).cloned().collect();
     let residuals: Vec<f64> = oe.end.residuals.concat();
     let clusters = cycle_clusters(&oe.end.residuals);
     let spread = Spread {
@@ -342,35 +338,36 @@ pub fn refine(
             stderr[i] = f64::NAN;
             identified[i] = false;
         }
-        warnings.push(
+        warnings.push(Warning::new(
+            About::Other,
             "Tmin_p and vmax_p have no standard error: with vmax_p at the fastest slip or beyond, Tmin_p is the line's value there, \
-             and the slope of T+ over the speeds reached is what the data determine"
-                .into(),
-        );
+             and the slope of T+ over the speeds reached is what the data determine",
+        ));
     }
     // A branch the motion identified after all is no longer reported missing.
-    let stale = |w: &String| {
-        (identified[TS_P] && w.starts_with("T+ is not identified"))
-            || (identified[TINF_N] && w.starts_with("T- is not identified"))
-            || (free.contains(&VMAX_P) && w.starts_with("vmax_p is not identified"))
-            || super::fit::NAMES
-                .iter()
-                .enumerate()
-                .any(|(i, n)| identified[i] && w.starts_with(&format!("{n} is not identified")))
+    let stale = |w: &Warning| match w.about {
+        About::Unidentified(i) => identified[i] || (i == VMAX_P && free.contains(&VMAX_P)),
+        _ => false,
     };
     warnings.retain(|w| !stale(w));
     if dropped > 0 {
-        warnings.push(format!(
-            "{dropped} cycle(s) left out of the output-error refinement: they reverse into a branch the data do not identify"
+        warnings.push(Warning::new(
+            About::Other,
+            format!(
+                "{dropped} cycle(s) left out of the output-error refinement: they reverse into a branch the data do not identify"
+            ),
         ));
     }
     if oe.capped {
         // A standard error is a promise about the optimum; a fit that did not reach it
         // makes none.
         stderr = [f64::NAN; 9];
-        warnings.push(format!(
-            "the output-error refinement stopped at its cap of {iterations} iterations before its convergence tests held: \
-             the parameters may still be off their optimum, and no standard errors are given"
+        warnings.push(Warning::new(
+            About::Capped,
+            format!(
+                "the output-error refinement stopped at its cap of {iterations} iterations before its convergence tests held: \
+                 the parameters may still be off their optimum, and no standard errors are given"
+            ),
         ));
     }
     let fit = Fit { params, stderr, identified, warnings, chi2, iterations, n_obs: 2 * samples };

@@ -161,7 +161,7 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
     let BaseFit { equation_error, start, refined } = base?;
     let last = refined.as_ref().map_or(&equation_error, |r| &r.fit);
     within_scales(&last.params, &signals, &rig.rig)?;
-    warnings.extend(last.warnings.iter().cloned());
+    warnings.extend(last.warnings.iter().map(|w| w.text.clone()));
     let model = belt_model(&rig.rig, &last.params);
     progress("validating by simulation");
     let mut validations = Vec::new();
