@@ -14,6 +14,13 @@ use std::process::ExitCode;
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Print nothing but errors: no progress, no result lines, no warnings.
+    #[arg(short, long, global = true)]
+    quiet: bool,
+    /// Print the result as JSON on stdout (identify and validate: their summary.json;
+    /// simulate: its statistics) instead of the result lines.
+    #[arg(long, global = true)]
+    json: bool,
 }
 
 #[derive(Subcommand)]
@@ -30,9 +37,10 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    let out = Output { quiet: cli.quiet, json: cli.json };
     let result = match cli.command {
         Command::Simulate(opts) => {
-            let bar = progress_bar();
+            let bar = if out.quiet { None } else { progress_bar() };
             let r = commands::simulate(&opts, |t, total| {
                 if let Some(b) = &bar {
                     b.set_length((total * 1000.0) as u64);
@@ -43,17 +51,25 @@ fn main() -> ExitCode {
                 b.finish_and_clear();
             }
             r.map(|s| {
-                println!(
-                    "simulated {} s ({} model): {} samples, {} steps ({} rejected), {} switchings, stick fraction {:.3}",
-                    s.duration, s.kind, s.samples, s.stats.steps, s.stats.rejected, s.stats.switchings, s.stick_fraction
-                );
-                for w in &s.written {
-                    println!("wrote {}", w.display());
+                if out.json {
+                    println!("{}", serde_json::to_string_pretty(&s).expect("json"));
+                } else if !out.quiet {
+                    println!(
+                        "simulated {} s ({} model): {} samples, {} steps ({} rejected), {} switchings, stick fraction {:.3}",
+                        s.duration, s.kind, s.samples, s.stats.steps, s.stats.rejected, s.stats.switchings, s.stick_fraction
+                    );
+                    for w in &s.written {
+                        println!("wrote {}", w.display());
+                    }
                 }
             })
         }
-        Command::Validate(opts) => with_spinner(|p| commands::validate(&opts, p)).map(|w| print(&w)),
-        Command::Identify(opts) => with_spinner(|p| commands::identify(&opts, p)).map(|w| print(&w)),
+        Command::Validate(opts) => {
+            with_spinner(out.quiet, |p| commands::validate(&opts, p)).map(|w| out.print(&w))
+        }
+        Command::Identify(opts) => {
+            with_spinner(out.quiet, |p| commands::identify(&opts, p)).map(|w| out.print(&w))
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -67,23 +83,42 @@ fn main() -> ExitCode {
     }
 }
 
-/// The result's lines and the files written.
-fn print(w: &frictionid::report::identify::Written) {
-    for line in &w.lines {
-        println!("{line}");
-    }
-    for f in &w.files {
-        println!("wrote {}", f.display());
+/// What the command line prints besides errors.
+struct Output {
+    quiet: bool,
+    json: bool,
+}
+
+impl Output {
+    /// The result (its lines and the files written, or its summary as JSON) on stdout,
+    /// the warnings on stderr.
+    fn print(&self, w: &frictionid::report::identify::Written) {
+        if self.json {
+            println!("{}", serde_json::to_string_pretty(&w.summary).expect("json"));
+        } else if !self.quiet {
+            for line in &w.lines {
+                println!("{line}");
+            }
+            for f in &w.files {
+                println!("wrote {}", f.display());
+            }
+        }
+        if !self.quiet {
+            for warning in &w.warnings {
+                eprintln!("warning: {warning}");
+            }
+        }
     }
 }
 
-/// Run `f` with a spinner naming its stage on a terminal, else the stages on stderr.
-fn with_spinner<T>(f: impl FnOnce(&mut dyn FnMut(&str)) -> T) -> T {
-    let bar = spinner();
+/// Run `f` with a spinner naming its stage on a terminal, else the stages on stderr;
+/// `quiet`: neither.
+fn with_spinner<T>(quiet: bool, f: impl FnOnce(&mut dyn FnMut(&str)) -> T) -> T {
+    let bar = if quiet { None } else { spinner() };
     let r = f(&mut |stage: &str| {
         if let Some(b) = &bar {
             b.set_message(stage.to_string());
-        } else {
+        } else if !quiet {
             eprintln!("{stage}");
         }
     });

@@ -145,3 +145,45 @@ fn usage_errors_exit_2() {
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
     }
 }
+
+/// `--json` prints the result as JSON on stdout (simulate: its statistics; identify: its
+/// summary.json), the warnings go to stderr, and `-q` prints nothing at all.
+#[test]
+fn json_quiet_and_warnings_go_where_a_script_expects() {
+    let d = scratch("json");
+    let o = bin()
+        .args(["simulate", "--preset", "paper", "--duration", "50", "--no-plot", "--json", "--out"])
+        .arg(d.join("run.csv"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value = serde_json::from_slice(&o.stdout).expect("simulate --json is JSON");
+    assert_eq!(s["samples"].as_u64(), Some(501), "{s}");
+    assert!(s["stats"]["switchings"].as_u64().unwrap() > 0, "{s}");
+    let models = root().join("fixtures/models");
+    let identify = |out: &str, flags: &[&str]| {
+        bin()
+            .arg("identify")
+            .arg(models.join("si_pos_noisy.csv"))
+            .arg("--rig")
+            .arg(models.join("si_rig.toml"))
+            .args(["--no-diagnose", "--out"])
+            .arg(d.join(out))
+            .args(flags)
+            .output()
+            .unwrap()
+    };
+    // One belt direction: T+ is not identified, a warning.
+    let o = identify("a", &["--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value = serde_json::from_slice(&o.stdout).expect("identify --json is JSON");
+    let written: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("a/summary.json")).unwrap()).unwrap();
+    assert_eq!(s, written, "stdout is the summary.json written");
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains("warning: T+ is not identified"), "{stderr}");
+    let o = identify("b", &["-q"]);
+    assert!(o.status.success());
+    assert!(o.stdout.is_empty() && o.stderr.is_empty(), "{:?} {:?}", o.stdout, o.stderr);
+    assert!(d.join("b/model.toml").is_file());
+}

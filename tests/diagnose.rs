@@ -37,7 +37,16 @@ fn check(rec: &str, effect: &str, truth: &[(&str, f64)]) {
             "{effect}.{name}: {got} against {want} (fit on part: {:?})",
             cand.values
         );
+        // The exported model file carries the effect's standard error too.
+        let se = a.fit.stderr[9 + k];
+        let exported = id.augmented_model.as_ref().unwrap();
+        assert_eq!(exported.stderr.get(*name).copied(), se.is_finite().then_some(se), "{effect}.{name}");
     }
+    // ... and reads back as a model file.
+    let text = frictionid::io::model_file::to_toml(id.exported());
+    let again =
+        frictionid::io::model_file::parse_model(&text, "model.toml").expect("the exported model reads back");
+    assert_eq!(&again, id.exported());
     let mean = |v: &[frictionid::identify::validate::Validation]| {
         v.iter().map(|v| v.nrmse_x).sum::<f64>() / v.len() as f64
     };

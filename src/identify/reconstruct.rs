@@ -52,6 +52,8 @@ pub struct Signals {
 /// What the signal processing chose and measured, for the report.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Processing {
+    /// The low-pass design (`elliptic` or `butterworth`).
+    pub filter: String,
     pub cutoff_hz: f64,
     pub cutoff_from_noise_floor: bool,
     pub window: usize,
@@ -188,6 +190,7 @@ pub fn reconstruct(rec: &Recording, rig: &RigFile) -> Result<Signals> {
         y_scale,
         sticks,
         info: Processing {
+            filter: rig.filter.design.clone(),
             cutoff_hz: cutoff,
             cutoff_from_noise_floor: from_floor,
             window,

@@ -255,14 +255,9 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
                     .map(|e| e.params().iter().map(|p| p.name.to_string()).collect::<Vec<_>>())
                     .unwrap_or_default(),
             );
-            // Effect parameters share names across effects (tau), so the file keys
-            // only the base parameters' standard errors.
-            mf.stderr = names
-                .zip(&a.fit.stderr)
-                .take(9)
-                .filter(|(_, s)| s.is_finite())
-                .map(|(n, s)| (n, *s))
-                .collect();
+            // (The model holds one effect: its parameters' names are its own.)
+            mf.stderr =
+                names.zip(&a.fit.stderr).filter(|(_, s)| s.is_finite()).map(|(n, s)| (n, *s)).collect();
             within_scales(&a.base, &signals, &rig.rig)?;
             augmented_model = Some(mf);
         }

@@ -53,7 +53,7 @@ pub(crate) fn measures(relative: f64, rms: f64, samples: usize, loops: &[LoopSco
 }
 
 /// What the terminal shows of a driven-mass identify: the base model's parameters, its
-/// force and closed-loop errors, the effect found, the warnings.
+/// force and closed-loop errors, the effect found.
 fn terminal(id: &DrivenIdentified) -> Vec<String> {
     let f = &id.base;
     let mut out = vec!["stage: least-squares".to_string()];
@@ -83,7 +83,6 @@ fn terminal(id: &DrivenIdentified) -> Vec<String> {
     if let Some(d) = &id.diagnosis {
         out.push(format!("effect the model lacked: {}", d.selected.as_deref().unwrap_or("none")));
     }
-    out.extend(id.warnings.iter().map(|w| format!("warning: {w}")));
     out
 }
 
@@ -141,7 +140,7 @@ pub fn write(mut folder: super::Folder, id: &DrivenIdentified) -> Result<Written
         }
     }
     folder.put("report.md", markdown(id).as_bytes())?;
-    Ok(Written { files: folder.commit()?, summary, lines: terminal(id) })
+    Ok(Written { files: folder.commit()?, summary, lines: terminal(id), warnings: id.warnings.clone() })
 }
 
 /// A signal of one recording at the samples the fit uses.

@@ -16,8 +16,10 @@ use std::path::{Path, PathBuf};
 pub struct Written {
     pub files: Vec<PathBuf>,
     pub summary: serde_json::Value,
-    /// The run's result in a few lines (parameters, errors, the effect, warnings).
+    /// The run's result in a few lines (parameters, errors, the effect).
     pub lines: Vec<String>,
+    /// What the data cannot tell, and what went wrong on the way.
+    pub warnings: Vec<String>,
 }
 
 /// One line a parameter, in the order of their names: the value and its standard
@@ -33,7 +35,7 @@ pub(crate) fn parameter_lines(rows: &mut [(&str, f64, f64)]) -> Vec<String> {
 }
 
 /// What the terminal shows of a belt-rig identify: the base model's parameters, its
-/// short-horizon errors, the effect found, the warnings.
+/// short-horizon errors, the effect found.
 fn terminal(id: &Identified) -> Vec<String> {
     let fit = id.final_fit();
     let mut out =
@@ -52,7 +54,6 @@ fn terminal(id: &Identified) -> Vec<String> {
     if let Some(d) = &id.diagnosis {
         out.push(format!("effect the model lacked: {}", d.selected.as_deref().unwrap_or("none")));
     }
-    out.extend(id.warnings.iter().map(|w| format!("warning: {w}")));
     out
 }
 
@@ -201,7 +202,7 @@ pub fn write(mut folder: super::Folder, id: &Identified) -> Result<Written> {
         folder.add(phase_figure(&out, s, v)?);
     }
     folder.put("report.md", markdown(id, &summary).as_bytes())?;
-    Ok(Written { files: folder.commit()?, summary, lines: terminal(id) })
+    Ok(Written { files: folder.commit()?, summary, lines: terminal(id), warnings: id.warnings.clone() })
 }
 
 fn markdown(id: &Identified, summary: &serde_json::Value) -> String {
@@ -262,8 +263,8 @@ fn markdown(id: &Identified, summary: &serde_json::Value) -> String {
         let p = &s.info;
         let _ = writeln!(
             md,
-            "- `{}`: elliptic low-pass at {:.1} Hz ({}), {} derivative over {} samples; noise read from the spectrum: x {:.2e} m, y {:.2e} m; force noise after the chain {:.3e} N; stuck when |v_rel| < {:.2e} m/s; {} stick phases.",
-            s.name, p.cutoff_hz, if p.cutoff_from_noise_floor { "from the noise floor" } else { "given" }, p.method, p.window,
+            "- `{}`: {} low-pass at {:.1} Hz ({}), {} derivative over {} samples; noise read from the spectrum: x {:.2e} m, y {:.2e} m; force noise after the chain {:.3e} N; stuck when |v_rel| < {:.2e} m/s; {} stick phases.",
+            s.name, p.filter, p.cutoff_hz, if p.cutoff_from_noise_floor { "from the noise floor" } else { "given" }, p.method, p.window,
             p.sigma_x, p.sigma_y, p.sigma_f, p.stick_threshold, s.sticks.len()
         );
     }

@@ -126,7 +126,7 @@ pub fn write(mut folder: Folder, sc: &Scored, model_path: &Path) -> Result<Writt
         folder.add(f);
     }
     folder.put("report.md", md.as_bytes())?;
-    Ok(Written { files: folder.commit()?, summary, lines: terminal(sc) })
+    Ok(Written { files: folder.commit()?, summary, lines: terminal(sc), warnings: Vec::new() })
 }
 
 fn whiteness_line(md: &mut String, w: &Whiteness) {
