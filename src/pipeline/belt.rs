@@ -63,7 +63,7 @@ impl Identified {
 
 /// Simulations of every recording that one identify may spend, at [`PASS_STEPS`] steps
 /// a period of the rig's fastest mode. On rigs drawn at random a fit with its diagnosis
-/// takes a median of about 120 and at most about 700 (their iterations and candidates
+/// takes a median of about 100 and at most about 1100 (their iterations and candidates
 /// are capped); a rig whose every simulation is far longer than that estimate would
 /// otherwise run for hours.
 pub const PASSES: f64 = 10_000.0;
