@@ -30,7 +30,7 @@ pub struct SimulateOptions {
     #[arg(long)]
     pub drive: Option<PathBuf>,
     /// CSV of the run: t,x,phi then v,w,F,mode (mode = sgn(v_rel), 0 in stick).
-    #[arg(long)]
+    #[arg(short, long)]
     pub out: Option<PathBuf>,
     /// Figure (PNG) of time histories and phase planes; default: --out with .png.
     #[arg(long)]
@@ -296,7 +296,7 @@ pub struct IdentifyOptions {
     #[arg(long)]
     pub rig: PathBuf,
     /// Report folder: model.toml, summary.json, report.md and the figures.
-    #[arg(long)]
+    #[arg(short, long)]
     pub out: PathBuf,
     /// `output-error` (default): refine through the simulator; `equation-error`: stop
     /// after the fit to the reconstructed force.
@@ -395,7 +395,7 @@ pub struct ValidateOptions {
     #[arg(long)]
     pub rig: PathBuf,
     /// Report folder: summary.json, report.md and the figures.
-    #[arg(long)]
+    #[arg(short, long)]
     pub out: PathBuf,
 }
 

@@ -15,8 +15,11 @@ struct Cli {
     #[command(subcommand)]
     command: Command,
     /// Print nothing but errors: no progress, no result lines, no warnings.
-    #[arg(short, long, global = true)]
+    #[arg(short, long, global = true, conflicts_with = "verbose")]
     quiet: bool,
+    /// Print each stage on stderr with the time since the start (also on a terminal).
+    #[arg(short, long, global = true)]
+    verbose: bool,
     /// Print the result as JSON on stdout (identify and validate: their summary.json;
     /// simulate: its statistics) instead of the result lines.
     #[arg(long, global = true)]
@@ -26,18 +29,29 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Simulate a model file (or a built-in preset) with exact stick-slip switching.
+    #[command(after_help = "Examples:
+  frictionid simulate --preset paper -o run.csv
+  frictionid simulate fixtures/models/si_pos.toml --duration 60 --rate 2000 -o run.csv --plot run.png
+  frictionid simulate fixtures/models/si_pos.toml --noise-x 1e-5 --noise-phi 1e-4 --measured-only -o rec.csv
+  frictionid simulate fixtures/models/driven_sine.toml --drive u.csv -o run.csv")]
     Simulate(SimulateOptions),
     /// Identify a friction model from recordings of one rig, validate it by simulation,
     /// and write a report.
+    #[command(after_help = "Examples:
+  frictionid identify fixtures/models/si_pos_noisy.csv fixtures/models/si_neg_noisy.csv --rig fixtures/models/si_rig.toml -o reports/si
+  frictionid identify rec.csv --rig rig.toml -o out --method equation-error --no-diagnose
+  frictionid identify fixtures/emps/emps_estimation.csv --rig fixtures/emps/emps_rig.toml -o reports/emps --json")]
     Identify(IdentifyOptions),
     /// Score a model file on recordings it was not fitted to: the same errors and
     /// residual tests as identify, nothing fitted.
+    #[command(after_help = "Example:
+  frictionid validate reports/si/model.toml new_run.csv --rig fixtures/models/si_rig.toml -o reports/new_run")]
     Validate(ValidateOptions),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let out = Output { quiet: cli.quiet, json: cli.json };
+    let out = Output { quiet: cli.quiet, json: cli.json, verbose: cli.verbose };
     let result = match cli.command {
         Command::Simulate(opts) => {
             let bar = if out.quiet { None } else { progress_bar() };
@@ -65,10 +79,10 @@ fn main() -> ExitCode {
             })
         }
         Command::Validate(opts) => {
-            with_spinner(out.quiet, |p| commands::validate(&opts, p)).map(|w| out.print(&w))
+            with_spinner(&out, |p| commands::validate(&opts, p)).map(|w| out.print(&w))
         }
         Command::Identify(opts) => {
-            with_spinner(out.quiet, |p| commands::identify(&opts, p)).map(|w| out.print(&w))
+            with_spinner(&out, |p| commands::identify(&opts, p)).map(|w| out.print(&w))
         }
     };
     match result {
@@ -87,6 +101,7 @@ fn main() -> ExitCode {
 struct Output {
     quiet: bool,
     json: bool,
+    verbose: bool,
 }
 
 impl Output {
@@ -112,13 +127,16 @@ impl Output {
 }
 
 /// Run `f` with a spinner naming its stage on a terminal, else the stages on stderr;
-/// `quiet`: neither.
-fn with_spinner<T>(quiet: bool, f: impl FnOnce(&mut dyn FnMut(&str)) -> T) -> T {
-    let bar = if quiet { None } else { spinner() };
+/// quiet: neither; verbose: the stages on stderr with the time since the start.
+fn with_spinner<T>(out: &Output, f: impl FnOnce(&mut dyn FnMut(&str)) -> T) -> T {
+    let bar = if out.quiet || out.verbose { None } else { spinner() };
+    let start = std::time::Instant::now();
     let r = f(&mut |stage: &str| {
         if let Some(b) = &bar {
             b.set_message(stage.to_string());
-        } else if !quiet {
+        } else if out.verbose {
+            eprintln!("[{:7.2} s] {stage}", start.elapsed().as_secs_f64());
+        } else if !out.quiet {
             eprintln!("{stage}");
         }
     });

@@ -187,3 +187,33 @@ fn json_quiet_and_warnings_go_where_a_script_expects() {
     assert!(o.stdout.is_empty() && o.stderr.is_empty(), "{:?} {:?}", o.stdout, o.stderr);
     assert!(d.join("b/model.toml").is_file());
 }
+
+/// `-o` is `--out`; `-v` prints each stage with its time; `--help` shows examples; `-q`
+/// and `-v` together are a usage error.
+#[test]
+fn short_flags_verbose_stages_and_help_examples() {
+    let d = scratch("verbose");
+    let models = root().join("fixtures/models");
+    let o = bin()
+        .arg("identify")
+        .arg(models.join("si_pos_noisy.csv"))
+        .arg("--rig")
+        .arg(models.join("si_rig.toml"))
+        .args(["--no-diagnose", "-v", "-o"])
+        .arg(d.join("r"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    let timed: Vec<&str> = stderr.lines().filter(|l| l.starts_with('[') && l.contains(" s] ")).collect();
+    assert!(timed.iter().any(|l| l.ends_with("fitting the branches (equation error)")), "{stderr}");
+    assert!(timed.len() >= 4, "{stderr}");
+    assert!(d.join("r/model.toml").is_file());
+    for cmd in ["identify", "simulate", "validate"] {
+        let o = bin().args([cmd, "--help"]).output().unwrap();
+        let help = String::from_utf8_lossy(&o.stdout);
+        assert!(help.contains(&format!("frictionid {cmd} ")) && help.contains("Example"), "{help}");
+    }
+    let o = bin().args(["simulate", "--preset", "paper", "-q", "-v"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+}
