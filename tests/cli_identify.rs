@@ -135,3 +135,46 @@ fn a_report_has_every_part_and_its_model_simulates() {
     assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(std::fs::read(dir().join("good.csv")).unwrap(), before);
 }
+
+/// Where the diagnosis adds an effect, everything the run shows is the exported model:
+/// the terminal's parameters and errors, report.md's table (units, standard errors,
+/// 95 % intervals, the base model beside it) and model.toml's standard errors all hold
+/// the effect's parameter.
+#[test]
+fn a_run_that_adds_an_effect_shows_the_model_it_exports() {
+    let out = scratch("exported");
+    let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/models");
+    let o = Command::new(env!("CARGO_BIN_EXE_frictionid"))
+        .arg("identify")
+        .arg(models.join("effect_pivot_friction_noisy.csv"))
+        .arg("--rig")
+        .arg(models.join("si_rig.toml"))
+        .arg("-o")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("effect the model lacked: pivot_friction"), "{stdout}");
+    let fp: f64 = stdout
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("Fp = "))
+        .and_then(|r| r.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no Fp line: {stdout}"));
+    assert!((fp / 0.1 - 1.0).abs() < 0.05, "Fp {fp}");
+    assert!(stdout.contains("(the base model: short-horizon NRMSE"), "{stdout}");
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        md.contains("| parameter | unit | value | standard error | 95 % interval | base model |"),
+        "{md}"
+    );
+    let row = md.lines().find(|l| l.starts_with("| `Fp` | N | ")).unwrap_or_else(|| panic!("{md}"));
+    let (lo, hi) = row.split('|').nth(5).and_then(|c| c.trim().split_once(" to ")).expect("an interval");
+    let (lo, hi): (f64, f64) = (lo.parse().unwrap(), hi.parse().unwrap());
+    assert!(lo < fp && fp < hi && hi - lo < 0.01 * fp, "{row}");
+    let model = std::fs::read_to_string(out.join("model.toml")).unwrap();
+    let stderr_table =
+        model.split("[stderr]").nth(1).and_then(|t| t.split("\n[").next()).expect("a [stderr] table");
+    assert!(stderr_table.lines().any(|l| l.starts_with("Fp = ")), "{model}");
+}

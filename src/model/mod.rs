@@ -9,6 +9,24 @@ pub mod paper;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
+/// The unit of a friction or effect parameter, by its name in docs/model.md ("1" for
+/// a dimensionless one, "" for a name that is none of them).
+pub fn unit(name: &str) -> &'static str {
+    match name {
+        "Ts_p" | "Tmin_p" | "Tinf_n" | "A1" | "A2" | "Tc" | "Ts" | "Fp" | "Fc" | "Fc_p" | "Fc_n" | "Fs"
+        | "offset" => "N",
+        "vmax_p" | "t1" | "t2" | "vs" => "m/s",
+        "Fv" | "Fv_p" | "Fv_n" => "N s/m",
+        "mu0" | "delta" | "g" | "d" | "eps" => "1",
+        "tau" => "s",
+        "s0" => "m",
+        "f" => "Hz",
+        "psi" => "rad",
+        "M" => "kg",
+        _ => "",
+    }
+}
+
 /// The constants of the 2-DOF belt rig (docs/model.md, the belt rig).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

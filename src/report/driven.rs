@@ -52,34 +52,49 @@ pub(crate) fn measures(relative: f64, rms: f64, samples: usize, loops: &[LoopSco
     })
 }
 
-/// What the terminal shows of a driven-mass identify: the base model's parameters, its
-/// force and closed-loop errors, the effect found.
+/// What the terminal shows of a driven-mass identify: the exported model's parameters
+/// and errors (the base model's beside them, where an effect was added), the effect found.
 fn terminal(id: &DrivenIdentified) -> Vec<String> {
-    let f = &id.base;
+    let f = id.exported();
     let mut out = vec!["stage: least-squares".to_string()];
+    // The base entries an added effect takes over are held, not fitted: not shown.
+    let lib = crate::diagnose::driven::driven_library();
+    let replaced: &[usize] = id
+        .diagnosis
+        .as_ref()
+        .and_then(|d| d.selected.as_deref())
+        .and_then(|name| lib.iter().find(|e| e.name() == name))
+        .map_or(&[], |e| e.replaces());
     let mut rows: Vec<(&str, f64, f64)> = f
         .names
         .iter()
         .zip(&f.theta)
         .zip(&f.stderr_effective)
-        .filter(|((_, v), _)| v.is_finite())
-        .map(|((n, v), s)| (n.as_str(), *v, *s))
+        .enumerate()
+        .filter(|(i, ((_, v), _))| v.is_finite() && !replaced.contains(i))
+        .map(|(_, ((n, v), s))| (n.as_str(), *v, *s))
         .collect();
     out.extend(super::identify::parameter_lines(&mut rows));
-    let mean = |g: fn(&LoopScore) -> f64| {
-        let l = &id.base_loops;
-        if l.is_empty() {
-            f64::NAN
-        } else {
-            l.iter().map(g).sum::<f64>() / l.len() as f64
-        }
+    let errors = |f: &ForceFit, loops: &[LoopScore]| {
+        let mean = |g: fn(&LoopScore) -> f64| {
+            if loops.is_empty() {
+                f64::NAN
+            } else {
+                loops.iter().map(g).sum::<f64>() / loops.len() as f64
+            }
+        };
+        format!(
+            "relative force error {:.3} %; closed loop: position fit {:.4} %, force error {:.2} %",
+            f.relative_error_percent(),
+            mean(|l| l.fit_percent),
+            mean(|l| l.force_error_percent)
+        )
     };
-    out.push(format!(
-        "relative force error {:.3} %; closed loop: position fit {:.4} %, force error {:.2} %",
-        f.relative_error_percent(),
-        mean(|l| l.fit_percent),
-        mean(|l| l.force_error_percent)
-    ));
+    let base = errors(&id.base, &id.base_loops);
+    match id.augmented() {
+        Some(a) => out.push(format!("{} (the base model: {base})", errors(a, &id.augmented_loops))),
+        None => out.push(base),
+    }
     if let Some(d) = &id.diagnosis {
         out.push(format!("effect the model lacked: {}", d.selected.as_deref().unwrap_or("none")));
     }

@@ -34,23 +34,64 @@ pub(crate) fn parameter_lines(rows: &mut [(&str, f64, f64)]) -> Vec<String> {
         .collect()
 }
 
-/// What the terminal shows of a belt-rig identify: the base model's parameters, its
-/// short-horizon errors, the effect found.
+/// The exported model's parameters as (name, value, standard error): the base's and,
+/// where the diagnosis added an effect, the effect's after them.
+fn exported_rows(id: &Identified) -> Vec<(String, f64, f64)> {
+    match id.diagnosis.as_ref().and_then(|d| d.augmented.as_ref()) {
+        Some(a) => {
+            let lib = crate::diagnose::effects::library();
+            let e = lib.iter().find(|e| e.name() == a.effect).expect("a library effect");
+            // (The base entries the effect takes over, T+ under stribeck, are not in
+            // the exported model's law.)
+            NAMES
+                .iter()
+                .map(|n| n.to_string())
+                .chain(e.params().iter().map(|p| p.name.to_string()))
+                .zip(&a.fit.theta)
+                .zip(&a.fit.stderr)
+                .enumerate()
+                .filter(|(i, _)| !e.replaces().contains(i))
+                .map(|(_, ((n, v), s))| (n, *v, *s))
+                .collect()
+        }
+        None => {
+            let fit = id.final_fit();
+            NAMES.iter().enumerate().map(|(i, n)| (n.to_string(), fit.params[i], fit.stderr[i])).collect()
+        }
+    }
+}
+
+/// What the terminal shows of a belt-rig identify: the exported model's parameters
+/// (the effect's too, where one was added), the base model's short-horizon errors and
+/// the effect found.
 fn terminal(id: &Identified) -> Vec<String> {
     let fit = id.final_fit();
     let mut out =
         vec![format!("stage: {}", if id.refined.is_some() { "output-error" } else { "equation-error" })];
-    let mut rows: Vec<(&str, f64, f64)> =
-        NAMES.iter().enumerate().map(|(i, n)| (*n, fit.params[i], fit.stderr[i])).collect();
+    let exported = exported_rows(id);
+    let mut rows: Vec<(&str, f64, f64)> = exported.iter().map(|(n, v, s)| (n.as_str(), *v, *s)).collect();
     out.extend(parameter_lines(&mut rows));
-    let n = id.validations.len().max(1) as f64;
-    let rmse = crate::diagnose::residuals::residuals(&belt_model(&id.rig.rig, &fit.params), &id.signals)
-        .friction_rmse;
-    out.push(format!(
-        "short-horizon NRMSE x {:.4}, v {:.4}; friction RMSE {rmse:.4} N",
-        id.validations.iter().map(|v| v.nrmse_x).sum::<f64>() / n,
-        id.validations.iter().map(|v| v.nrmse_v).sum::<f64>() / n,
-    ));
+    // The errors of a model: mean short-horizon NRMSE of x and v, friction RMSE.
+    let errors = |model: &crate::model::BeltModel, vals: &[crate::identify::validate::Validation]| {
+        let n = vals.len().max(1) as f64;
+        let rmse = crate::diagnose::residuals::residuals(model, &id.signals).friction_rmse;
+        (
+            vals.iter().map(|v| v.nrmse_x).sum::<f64>() / n,
+            vals.iter().map(|v| v.nrmse_v).sum::<f64>() / n,
+            rmse,
+        )
+    };
+    let (x, v, rmse) = errors(&belt_model(&id.rig.rig, &fit.params), &id.validations);
+    let base = format!("short-horizon NRMSE x {x:.4}, v {v:.4}; friction RMSE {rmse:.4} N");
+    match id.diagnosis.as_ref().and_then(|d| d.augmented.as_ref()) {
+        Some(a) => {
+            let (x, v, rmse) = errors(&a.model, &id.augmented_validations);
+            out.push(format!(
+                "short-horizon NRMSE x {x:.4}, v {v:.4}; friction RMSE {rmse:.4} N (the base model: {base})"
+            ));
+        }
+        None => out.push(base),
+    }
     if let Some(d) = &id.diagnosis {
         out.push(format!("effect the model lacked: {}", d.selected.as_deref().unwrap_or("none")));
     }
@@ -224,15 +265,35 @@ fn markdown(id: &Identified, summary: &serde_json::Value) -> String {
         "Rig file: `{}`. Exported model: `model.toml`; every number below is in `summary.json`.\n",
         id.rig.file
     );
+    let augmented = id.diagnosis.as_ref().and_then(|d| d.augmented.as_ref());
     let _ = writeln!(md, "## Parameters\n");
-    let _ = writeln!(md, "| parameter | value | standard error | equation-error stage |\n|---|---|---|---|");
-    for (i, name) in NAMES.iter().enumerate() {
-        let se = if fit.stderr[i].is_finite() {
-            format!("{:.3e}", fit.stderr[i])
+    match augmented {
+        Some(a) => {
+            let _ = writeln!(md, "The exported model (`model.toml`) has the effect `{}`; the base model without it (`model_base.toml`) is beside it.\n", a.effect);
+            let _ = writeln!(md, "| parameter | unit | value | standard error | 95 % interval | base model | equation-error stage |\n|---|---|---|---|---|---|---|");
+        }
+        None => {
+            let _ = writeln!(md, "| parameter | unit | value | standard error | 95 % interval | equation-error stage |\n|---|---|---|---|---|---|");
+        }
+    }
+    for (name, v, s) in exported_rows(id) {
+        let i = NAMES.iter().position(|n| *n == name).unwrap_or(usize::MAX);
+        let (se, interval) = if s.is_finite() {
+            (format!("{s:.3e}"), format!("{:.6} to {:.6}", v - 1.96 * s, v + 1.96 * s))
         } else {
-            "not identified".into()
+            ("not identified".to_string(), String::new())
         };
-        let _ = writeln!(md, "| `{name}` | {:.6} | {} | {:.6} |", fit.params[i], se, ee.params[i]);
+        let base = if augmented.is_some() {
+            format!(" {} |", if i < NAMES.len() { format!("{:.6}", fit.params[i]) } else { String::new() })
+        } else {
+            String::new()
+        };
+        let ee = if i < NAMES.len() { format!("{:.6}", ee.params[i]) } else { String::new() };
+        let _ = writeln!(
+            md,
+            "| `{name}` | {} | {v:.6} | {se} | {interval} |{base} {ee} |",
+            crate::model::unit(&name)
+        );
     }
     if let Some(r) = &id.refined {
         let _ = writeln!(
