@@ -173,6 +173,15 @@ fn fixture(name: &str) -> PathBuf {
     root().join("fixtures/models").join(name)
 }
 
+/// The fixture `name` with `from` replaced by `to`, written as `dir/as_name`.
+fn fixture_with(name: &str, from: &str, to: &str, dir: &Path, as_name: &str) -> PathBuf {
+    let text = std::fs::read_to_string(fixture(name)).unwrap();
+    assert!(text.contains(from), "{name} has no `{from}`");
+    let path = dir.join(as_name);
+    std::fs::write(&path, text.replace(from, to)).unwrap();
+    path
+}
+
 /// `simulate --out` or `--plot` naming a FIFO or a symbolic link: refused up front with
 /// exit 2, the node left as it was (a rename over it would replace it with a file).
 #[test]
@@ -330,10 +339,8 @@ fn a_recording_given_twice_is_refused() {
 #[test]
 fn a_rig_faster_than_its_sampling_is_refused_up_front() {
     let d = scratch("stiff");
-    let text = std::fs::read_to_string(fixture("si_rig.toml")).unwrap();
     for (from, to) in [("k1 = 300.0", "k1 = 1e12"), ("m = 0.6", "m = 1e-12")] {
-        let rig = d.join("rig.toml");
-        std::fs::write(&rig, text.replace(from, to)).unwrap();
+        let rig = fixture_with("si_rig.toml", from, to, &d, "rig.toml");
         let t = std::time::Instant::now();
         let o = bin()
             .arg("identify")
@@ -431,12 +438,7 @@ fn an_error_quotes_a_huge_field_in_short() {
 #[test]
 fn a_model_that_cannot_run_is_not_reported_as_a_perfect_fit() {
     let d = scratch("damper");
-    let rig = d.join("rig.toml");
-    std::fs::write(
-        &rig,
-        std::fs::read_to_string(fixture("si_rig.toml")).unwrap().replace("c1 = 0.0", "c1 = 1e300"),
-    )
-    .unwrap();
+    let rig = fixture_with("si_rig.toml", "c1 = 0.0", "c1 = 1e300", &d, "rig.toml");
     let o = bin()
         .arg("identify")
         .arg(fixture("si_pos_noisy.csv"))
@@ -479,8 +481,9 @@ fn a_run_past_its_work_budget_stops_with_an_error() {
     assert!(e.contains("effect_fade_noisy.csv") && e.contains("budget of") && e.contains("--budget"), "{e}");
     assert!(e.contains("identify stopped in the"), "{e}");
     assert!(!out.exists() && names(&d).is_empty(), "{:?}", names(&d));
-    let o = identify_cmd("effect_fade_noisy.csv", &out).args(["--budget", "-1"]).output().unwrap();
+    let o = identify_cmd("effect_fade_noisy.csv", &out).arg("--budget=-1").output().unwrap();
     assert_eq!(o.status.code(), Some(2), "{}", stderr_of(&o));
+    assert!(stderr_of(&o).contains("expected a positive number"), "{}", stderr_of(&o));
 }
 
 /// A simulation that stops (here a spring of 1e300 N/m: the step size collapses) names
@@ -488,12 +491,7 @@ fn a_run_past_its_work_budget_stops_with_an_error() {
 #[test]
 fn a_simulation_that_stops_names_the_model_file() {
     let d = scratch("stops");
-    let model = d.join("stiff.toml");
-    std::fs::write(
-        &model,
-        std::fs::read_to_string(fixture("si_pos.toml")).unwrap().replace("k1 = 300.0", "k1 = 1e300"),
-    )
-    .unwrap();
+    let model = fixture_with("si_pos.toml", "k1 = 300.0", "k1 = 1e300", &d, "stiff.toml");
     let o = bin()
         .arg("simulate")
         .arg(&model)
