@@ -112,6 +112,27 @@ pub struct Augmented {
     pub base: Params,
 }
 
+impl Augmented {
+    /// The library's value of the effect added.
+    fn effect_value(&self) -> Box<dyn Effect> {
+        library().into_iter().find(|e| e.name() == self.effect).expect("a library effect")
+    }
+    /// The names of `fit.theta`'s entries: the base parameters, then the effect's.
+    pub fn names(&self) -> Vec<String> {
+        let e = self.effect_value();
+        fit::NAMES
+            .iter()
+            .map(|n| n.to_string())
+            .chain(e.params().iter().map(|p| p.name.to_string()))
+            .collect()
+    }
+    /// The base entries the effect takes over (held at their base values, unused by the
+    /// model's law).
+    pub fn replaced(&self) -> &'static [usize] {
+        self.effect_value().replaces()
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct Diagnosis {
     pub rounds: Vec<Round>,

@@ -119,7 +119,7 @@ const ABSURD: f64 = 1e3;
 fn within_scales(p: &fit::Params, signals: &[Signals], rig: &crate::model::BeltRig) -> Result<()> {
     let force = signals.iter().map(Signals::force_scale).fold(0.0, f64::max);
     let speed = signals.iter().flat_map(|s| s.v_rel.iter().map(|v| v.abs())).fold(0.0, f64::max);
-    let dn = signals.iter().map(|s| rig.k3 * s.y_scale + rig.c2 * s.v_b.abs()).fold(0.0, f64::max);
+    let dn = signals.iter().map(|s| rig.dn(s.y_scale, s.v_b.abs())).fold(0.0, f64::max);
     for (i, name) in NAMES.iter().enumerate() {
         let (scale, unit) = match i {
             _ if fit::SPEEDS.contains(&i) => (speed, "m/s, the fastest slip"),
@@ -248,16 +248,14 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
             }
             let mut mf = model.clone();
             mf.model = Model::Belt(a.model.clone());
-            let names = NAMES.iter().map(|n| n.to_string()).chain(
-                crate::diagnose::effects::library()
-                    .into_iter()
-                    .find(|e| e.name() == a.effect)
-                    .map(|e| e.params().iter().map(|p| p.name.to_string()).collect::<Vec<_>>())
-                    .unwrap_or_default(),
-            );
             // (The model holds one effect: its parameters' names are its own.)
-            mf.stderr =
-                names.zip(&a.fit.stderr).filter(|(_, s)| s.is_finite()).map(|(n, s)| (n, *s)).collect();
+            mf.stderr = a
+                .names()
+                .into_iter()
+                .zip(&a.fit.stderr)
+                .filter(|(_, s)| s.is_finite())
+                .map(|(n, s)| (n, *s))
+                .collect();
             within_scales(&a.base, &signals, &rig.rig)?;
             augmented_model = Some(mf);
         }

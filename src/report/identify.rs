@@ -39,18 +39,15 @@ pub(crate) fn parameter_lines(rows: &mut [(&str, f64, f64)]) -> Vec<String> {
 fn exported_rows(id: &Identified) -> Vec<(String, f64, f64)> {
     match id.diagnosis.as_ref().and_then(|d| d.augmented.as_ref()) {
         Some(a) => {
-            let lib = crate::diagnose::effects::library();
-            let e = lib.iter().find(|e| e.name() == a.effect).expect("a library effect");
             // (The base entries the effect takes over, T+ under stribeck, are not in
             // the exported model's law.)
-            NAMES
-                .iter()
-                .map(|n| n.to_string())
-                .chain(e.params().iter().map(|p| p.name.to_string()))
+            let replaced = a.replaced();
+            a.names()
+                .into_iter()
                 .zip(&a.fit.theta)
                 .zip(&a.fit.stderr)
                 .enumerate()
-                .filter(|(i, _)| !e.replaces().contains(i))
+                .filter(|(i, _)| !replaced.contains(i))
                 .map(|(_, ((n, v), s))| (n, *v, *s))
                 .collect()
         }
@@ -62,35 +59,23 @@ fn exported_rows(id: &Identified) -> Vec<(String, f64, f64)> {
 }
 
 /// What the terminal shows of a belt-rig identify: the exported model's parameters
-/// (the effect's too, where one was added), the base model's short-horizon errors and
-/// the effect found.
-fn terminal(id: &Identified) -> Vec<String> {
-    let fit = id.final_fit();
+/// (the effect's too, where one was added), its errors (`augmented`, the base model's
+/// `base` beside them) and the effect found.
+fn terminal(id: &Identified, base: &Measures, augmented: Option<&Measures>) -> Vec<String> {
     let mut out =
         vec![format!("stage: {}", if id.refined.is_some() { "output-error" } else { "equation-error" })];
     let exported = exported_rows(id);
     let mut rows: Vec<(&str, f64, f64)> = exported.iter().map(|(n, v, s)| (n.as_str(), *v, *s)).collect();
     out.extend(parameter_lines(&mut rows));
-    // The errors of a model: mean short-horizon NRMSE of x and v, friction RMSE.
-    let errors = |model: &crate::model::BeltModel, vals: &[crate::identify::validate::Validation]| {
-        let n = vals.len().max(1) as f64;
-        let rmse = crate::diagnose::residuals::residuals(model, &id.signals).friction_rmse;
-        (
-            vals.iter().map(|v| v.nrmse_x).sum::<f64>() / n,
-            vals.iter().map(|v| v.nrmse_v).sum::<f64>() / n,
-            rmse,
+    let errors = |m: &Measures| {
+        format!(
+            "short-horizon NRMSE x {:.4}, v {:.4}; friction RMSE {:.4} N",
+            m.nrmse_x, m.nrmse_v, m.friction_rmse
         )
     };
-    let (x, v, rmse) = errors(&belt_model(&id.rig.rig, &fit.params), &id.validations);
-    let base = format!("short-horizon NRMSE x {x:.4}, v {v:.4}; friction RMSE {rmse:.4} N");
-    match id.diagnosis.as_ref().and_then(|d| d.augmented.as_ref()) {
-        Some(a) => {
-            let (x, v, rmse) = errors(&a.model, &id.augmented_validations);
-            out.push(format!(
-                "short-horizon NRMSE x {x:.4}, v {v:.4}; friction RMSE {rmse:.4} N (the base model: {base})"
-            ));
-        }
-        None => out.push(base),
+    match augmented {
+        Some(a) => out.push(format!("{} (the base model: {})", errors(a), errors(base))),
+        None => out.push(errors(base)),
     }
     if let Some(d) = &id.diagnosis {
         out.push(format!("effect the model lacked: {}", d.selected.as_deref().unwrap_or("none")));
@@ -100,35 +85,64 @@ fn terminal(id: &Identified) -> Vec<String> {
 
 /// The error measures of one model: short-horizon and long NRMSE and fit, friction and
 /// breakaway RMSE (its friction law on the measured states), cycle statistics.
-pub(crate) fn measures(
+#[derive(serde::Serialize)]
+pub(crate) struct Measures {
+    nrmse_x: f64,
+    nrmse_v: f64,
+    fit_x: f64,
+    fit_v: f64,
+    long_nrmse_x: f64,
+    long_nrmse_v: f64,
+    friction_rmse: f64,
+    breakaway_rmse: f64,
+    cycles: Vec<serde_json::Value>,
+}
+
+/// [`Measures`] of `model` on `signals`, from its validations `vals`.
+fn measures(
     signals: &[crate::identify::reconstruct::Signals],
     model: &crate::model::BeltModel,
     vals: &[crate::identify::validate::Validation],
-) -> serde_json::Value {
-    let n = vals.len().max(1) as f64;
-    let mean = |f: fn(&crate::identify::validate::Validation) -> f64| vals.iter().map(f).sum::<f64>() / n;
-    let r = crate::diagnose::residuals::residuals(model, signals);
-    json!({
-        "nrmse_x": mean(|v| v.nrmse_x),
-        "nrmse_v": mean(|v| v.nrmse_v),
-        "fit_x": mean(|v| v.fit_x),
-        "fit_v": mean(|v| v.fit_v),
-        "long_nrmse_x": mean(|v| v.long_nrmse_x),
-        "long_nrmse_v": mean(|v| v.long_nrmse_v),
-        "friction_rmse": r.friction_rmse,
-        "breakaway_rmse": r.breakaway_rmse,
-        "cycles": vals.iter().map(|v| json!({"recording": v.recording, "measured": v.measured, "simulated": v.simulated})).collect::<Vec<_>>(),
-    })
+) -> Measures {
+    measures_from(&crate::diagnose::residuals::residuals(model, signals), vals)
 }
 
-fn model_json(id: &Identified, fit: &Fit) -> serde_json::Value {
+/// [`Measures`] of a model from its residuals `r` and validations `vals`.
+pub(crate) fn measures_from(
+    r: &crate::diagnose::residuals::Residuals,
+    vals: &[crate::identify::validate::Validation],
+) -> Measures {
+    let n = vals.len().max(1) as f64;
+    let mean = |f: fn(&crate::identify::validate::Validation) -> f64| vals.iter().map(f).sum::<f64>() / n;
+    Measures {
+        nrmse_x: mean(|v| v.nrmse_x),
+        nrmse_v: mean(|v| v.nrmse_v),
+        fit_x: mean(|v| v.fit_x),
+        fit_v: mean(|v| v.fit_v),
+        long_nrmse_x: mean(|v| v.long_nrmse_x),
+        long_nrmse_v: mean(|v| v.long_nrmse_v),
+        friction_rmse: r.friction_rmse,
+        breakaway_rmse: r.breakaway_rmse,
+        cycles: vals
+            .iter()
+            .map(|v| json!({"recording": v.recording, "measured": v.measured, "simulated": v.simulated}))
+            .collect(),
+    }
+}
+
+impl Measures {
+    pub(crate) fn to_json(&self) -> serde_json::Value {
+        serde_json::to_value(self).expect("measures serialise")
+    }
+}
+
+fn model_json(fit: &Fit, m: &Measures) -> serde_json::Value {
     let stderr: serde_json::Map<String, serde_json::Value> = NAMES
         .iter()
         .zip(fit.stderr)
         .map(|(k, s)| (k.to_string(), if s.is_finite() { json!(s) } else { json!(null) }))
         .collect();
-    let model = crate::identify::belt_model(&id.rig.rig, &fit.params);
-    let mut j = measures(&id.signals, &model, &id.validations);
+    let mut j = m.to_json();
     j["params"] = json!(named(&fit.params));
     j["stderr"] = json!(stderr);
     j["identified"] = json!(NAMES
@@ -140,22 +154,20 @@ fn model_json(id: &Identified, fit: &Fit) -> serde_json::Value {
 }
 
 /// The augmented model: base and effect parameters, and the same measures.
-fn augmented_json(id: &Identified, a: &crate::diagnose::Augmented) -> serde_json::Value {
-    let lib = crate::diagnose::effects::library();
-    let e = lib.iter().find(|e| e.name() == a.effect).expect("a library effect");
+fn augmented_json(a: &crate::diagnose::Augmented, m: &Measures) -> serde_json::Value {
     let mut params = named(&a.base);
     let mut stderr: serde_json::Map<String, serde_json::Value> = NAMES
         .iter()
         .zip(&a.fit.stderr)
         .map(|(k, s)| (k.to_string(), if s.is_finite() { json!(s) } else { json!(null) }))
         .collect();
-    for (k, p) in e.params().iter().enumerate() {
-        let key = format!("{}.{}", a.effect, p.name);
-        params.insert(key.clone(), a.fit.theta[N_BASE + k]);
-        let s = a.fit.stderr[N_BASE + k];
+    for (k, name) in a.names().iter().enumerate().skip(N_BASE) {
+        let key = format!("{}.{name}", a.effect);
+        params.insert(key.clone(), a.fit.theta[k]);
+        let s = a.fit.stderr[k];
         stderr.insert(key, if s.is_finite() { json!(s) } else { json!(null) });
     }
-    let mut j = measures(&id.signals, &a.model, &id.augmented_validations);
+    let mut j = m.to_json();
     j["params"] = json!(params);
     j["stderr"] = json!(stderr);
     j["effect"] = json!(a.effect);
@@ -163,13 +175,14 @@ fn augmented_json(id: &Identified, a: &crate::diagnose::Augmented) -> serde_json
 }
 
 /// The summary: the fields README.md's formats name, and what the run measured on the way.
-pub fn summary(id: &Identified) -> serde_json::Value {
-    let fit = id.final_fit();
-    let base = model_json(id, fit);
+/// `base` and `augmented`: the measures of the base and the augmented model.
+fn summary(id: &Identified, base: &Measures, augmented: Option<&Measures>) -> serde_json::Value {
+    let base = model_json(id.final_fit(), base);
     let diag = id.diagnosis.as_ref();
     let augmented = diag
         .and_then(|d| d.augmented.as_ref())
-        .map(|a| augmented_json(id, a))
+        .zip(augmented)
+        .map(|(a, m)| augmented_json(a, m))
         .unwrap_or_else(|| base.clone());
     let effects: Vec<serde_json::Value> = diag
         .map(|d| d.rounds[0].candidates.iter().map(|c| serde_json::to_value(c).expect("json")).collect())
@@ -233,7 +246,14 @@ pub fn write(mut folder: super::Folder, id: &Identified) -> Result<Written> {
             .as_bytes(),
         )?;
     }
-    let summary = summary(id);
+    // Each model's measures once, for the summary and the terminal.
+    let base = measures(&id.signals, &belt_model(&id.rig.rig, &id.final_fit().params), &id.validations);
+    let augmented = id
+        .diagnosis
+        .as_ref()
+        .and_then(|d| d.augmented.as_ref())
+        .map(|a| measures(&id.signals, &a.model, &id.augmented_validations));
+    let summary = summary(id, &base, augmented.as_ref());
     folder.put("summary.json", serde_json::to_string_pretty(&summary).expect("json").as_bytes())?;
     let out = folder.dir().to_path_buf();
     folder.add(friction_figure(&out, id)?);
@@ -243,7 +263,12 @@ pub fn write(mut folder: super::Folder, id: &Identified) -> Result<Written> {
         folder.add(phase_figure(&out, s, v)?);
     }
     folder.put("report.md", markdown(id, &summary).as_bytes())?;
-    Ok(Written { files: folder.commit()?, summary, lines: terminal(id), warnings: id.warnings.clone() })
+    Ok(Written {
+        files: folder.commit()?,
+        summary,
+        lines: terminal(id, &base, augmented.as_ref()),
+        warnings: id.warnings.clone(),
+    })
 }
 
 fn markdown(id: &Identified, summary: &serde_json::Value) -> String {

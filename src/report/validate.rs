@@ -48,7 +48,7 @@ pub fn summary(sc: &Scored, model_path: &Path) -> serde_json::Value {
     let (kind, mut base, effects, flagged, white, recordings) = match sc {
         Scored::Belt(b) => (
             "belt",
-            super::identify::measures(&b.signals, &b.model, &b.validations),
+            super::identify::measures_from(&b.residuals, &b.validations).to_json(),
             json!(b.candidates),
             b.flagged.clone(),
             &b.whiteness,
