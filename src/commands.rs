@@ -209,31 +209,75 @@ pub fn simulate(opts: &SimulateOptions, progress: impl FnMut(f64, f64)) -> Resul
                 |t| progress(t, duration),
             )
             .map_err(|e| named(opts, e))?;
-            if let Some(out) = &opts.out {
-                let cols: [(&str, &dyn Fn(usize) -> String); 6] = [
-                    ("t", &|i| io::num(tr.t[i])),
-                    ("q", &|i| io::num(tr.q[i])),
-                    ("qd", &|i| io::num(tr.qd[i])),
-                    ("u", &|i| io::num(tr.u[i])),
-                    ("F", &|i| io::num(tr.f[i])),
-                    ("mode", &|i| tr.mode[i].to_string()),
-                ];
-                io::write_atomic(out, io::csv_text(&cols, tr.t.len()).as_bytes())?;
-                written.push(out.clone());
-            }
-            if let Some(p) = &plot_path {
-                report::driven_run_figure(p, &tr)?;
-                written.push(p.clone());
-            }
-            Ok(SimulateSummary {
-                kind: "driven_mass",
-                duration,
-                samples: tr.t.len(),
-                stick_fraction: fraction(&tr.mode),
-                stats: tr.stats,
-                written,
+            let cols: [(&str, &dyn Fn(usize) -> String); 6] = [
+                ("t", &|i| io::num(tr.t[i])),
+                ("q", &|i| io::num(tr.q[i])),
+                ("qd", &|i| io::num(tr.qd[i])),
+                ("u", &|i| io::num(tr.u[i])),
+                ("F", &|i| io::num(tr.f[i])),
+                ("mode", &|i| tr.mode[i].to_string()),
+            ];
+            let outputs = Outputs { csv: opts.out.as_ref(), plot: plot_path.as_ref(), written };
+            outputs.finish("driven_mass", duration, &cols, &tr.mode, tr.stats.clone(), |p| {
+                report::driven_run_figure(p, &tr)
             })
         }
+        Model::SpringSlider(m) => {
+            use crate::sim::slider::{simulate_slider, Levels, SliderRun};
+            // From rest with the spring unstretched; each stick phase's breakaway drawn
+            // from the model's scatter (seeded by --seed).
+            let run = SliderRun { t0: 0.0, duration, rate: Some(rate), f0: 0.0, v0: 0.0 };
+            let tr = simulate_slider(m, Levels::Drawn { seed: opts.seed }, &run, &settings)
+                .map_err(|e| named(opts, e))?;
+            let cols: [(&str, &dyn Fn(usize) -> String); 5] = [
+                ("t", &|i| io::num(tr.t[i])),
+                ("F_norm", &|i| io::num(tr.f[i])),
+                ("x", &|i| io::num(tr.x[i])),
+                ("v", &|i| io::num(tr.v[i])),
+                ("mode", &|i| tr.phase[i].to_string()),
+            ];
+            let outputs = Outputs { csv: opts.out.as_ref(), plot: plot_path.as_ref(), written };
+            outputs.finish("spring_slider", duration, &cols, &tr.phase, tr.stats.clone(), |p| {
+                report::slider::run_figure(p, &tr)
+            })
+        }
+    }
+}
+
+/// Where a simulated run goes: its columns as CSV, its figure, and what is written so far.
+struct Outputs<'a> {
+    csv: Option<&'a PathBuf>,
+    plot: Option<&'a PathBuf>,
+    written: Vec<PathBuf>,
+}
+
+impl Outputs<'_> {
+    /// Write the run's columns and figure, and summarise it.
+    fn finish(
+        mut self,
+        kind: &'static str,
+        duration: f64,
+        cols: &[(&str, &dyn Fn(usize) -> String)],
+        mode: &[i8],
+        stats: sim::Stats,
+        draw: impl FnOnce(&Path) -> Result<()>,
+    ) -> Result<SimulateSummary> {
+        if let Some(out) = self.csv {
+            io::write_atomic(out, io::csv_text(cols, mode.len()).as_bytes())?;
+            self.written.push(out.clone());
+        }
+        if let Some(p) = self.plot {
+            draw(p)?;
+            self.written.push(p.clone());
+        }
+        Ok(SimulateSummary {
+            kind,
+            duration,
+            samples: mode.len(),
+            stick_fraction: fraction(mode),
+            stats,
+            written: self.written,
+        })
     }
 }
 
@@ -362,6 +406,16 @@ pub fn identify(
             progress("writing the report");
             return crate::report::driven::write(folder, &id);
         }
+        io::rig::AnyRig::SpringSlider(rig) => {
+            let id = crate::pipeline::slider::identify_slider(
+                &opts.recordings,
+                &rig,
+                !opts.no_diagnose,
+                progress,
+            )?;
+            progress("writing the report");
+            return crate::report::slider::write(folder, &id);
+        }
         io::rig::AnyRig::Belt(rig) => rig,
     };
     let stage = match opts.method {
@@ -410,6 +464,23 @@ pub fn validate(
     io::check_distinct(&opts.recordings)?;
     let folder = stage_report(&opts.out, &inputs)?;
     let mf = crate::io::model_file::read_model(&opts.model)?;
+    if let Model::SpringSlider(m) = &mf.model {
+        let rig = match io::rig::read_any_rig(&opts.rig)? {
+            io::rig::AnyRig::SpringSlider(r) => r,
+            other => {
+                return Err(Error::Usage(format!(
+                    "the model file {} is of kind `spring_slider` but the rig file {} is of kind `{}`: a model is \
+                     scored on recordings of its own rig kind",
+                    opts.model.display(),
+                    opts.rig.display(),
+                    other.kind()
+                )))
+            }
+        };
+        let runs = crate::pipeline::slider::validate_slider(m, &opts.recordings, &rig, progress)?;
+        progress("writing the report");
+        return report::slider::write_validation(folder, &runs, &opts.model);
+    }
     let scored = crate::pipeline::validate::score(&mf, &opts.model, &opts.recordings, &opts.rig, progress)?;
     progress("writing the report");
     report::validate::write(folder, &scored, &opts.model)

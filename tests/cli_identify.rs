@@ -51,7 +51,7 @@ const BROKEN: &[(&str, &str, &str)] = &[
     ("good.csv", "rig_no_vb.toml", "rig_no_vb.toml: `recordings.\"good.csv\".v_b`: no belt velocity for"),
     ("good.csv", "rig_bad_method.toml", "rig_bad_method.toml: line 19: `derivative.method`: unknown method `spline`"),
     ("good.csv", "rig_cutoff_above_nyquist.toml", "rig_cutoff_above_nyquist.toml: line 19: `filter.cutoff`: 800 Hz is not below the Nyquist frequency 500 Hz"),
-    ("good.csv", "rig_wrong_kind.toml", "rig_wrong_kind.toml: line 3: `kind`: rig kind `drum` is not known: expected `belt` or `driven_mass`"),
+    ("good.csv", "rig_wrong_kind.toml", "rig_wrong_kind.toml: line 3: `kind`: rig kind `drum` is not known: expected `belt`, `driven_mass` or `spring_slider`"),
     ("good.csv", "rig_zero_scale.toml", "rig_zero_scale.toml: line 19: `channels.x.scale`: must not be zero"),
     ("absent.csv", "rig.toml", "absent.csv: No such file"),
 ];

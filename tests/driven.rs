@@ -18,7 +18,7 @@ fn root() -> &'static Path {
 fn emps_rig() -> frictionid::io::driven::DrivenRigFile {
     match read_any_rig(&root().join("fixtures/emps/emps_rig.toml")).unwrap() {
         AnyRig::DrivenMass(r) => r,
-        AnyRig::Belt(_) => panic!("the EMPS rig is a driven mass"),
+        _ => panic!("the EMPS rig is a driven mass"),
     }
 }
 

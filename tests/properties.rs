@@ -34,7 +34,7 @@ fn scaled_model(f: &[f64]) -> Option<BeltModel> {
     }
     match parse_model(&out, "random.toml").ok()?.model {
         Model::Belt(m) => Some(m),
-        Model::DrivenMass(_) => None,
+        _ => None,
     }
 }
 

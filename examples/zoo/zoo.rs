@@ -258,7 +258,7 @@ pub fn score(d: &Draw, tr: &frictionid::sim::BeltTrajectory, id: &Identified) ->
     let settings = frictionid::identify::sim_settings();
     let exported = match &id.exported().model {
         Model::Belt(m) => m.clone(),
-        Model::DrivenMass(_) => unreachable!("a belt rig"),
+        _ => unreachable!("a belt rig"),
     };
     o.selected = id.diagnosis.as_ref().and_then(|g| g.selected.clone());
     o.passes = id.work.passes;

@@ -31,6 +31,7 @@ pub mod effects;
 pub mod law;
 pub mod residuals;
 mod scoring;
+pub mod slider;
 
 use crate::error::Result;
 use crate::identify::fit::{self, Params};

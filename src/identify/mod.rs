@@ -11,6 +11,7 @@ pub mod output_error;
 pub mod reconstruct;
 pub mod refine;
 pub mod shooting;
+pub mod slider;
 pub mod space;
 pub mod stick;
 pub mod validate;

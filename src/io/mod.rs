@@ -7,6 +7,7 @@
 pub mod driven;
 pub mod model_file;
 pub mod rig;
+pub mod slider;
 pub mod tomlfile;
 
 use crate::error::{Error, Result};

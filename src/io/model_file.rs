@@ -36,6 +36,26 @@ struct DrivenFile {
     simulation: SimulationSpec,
 }
 
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SliderFile {
+    kind: String,
+    #[serde(default, skip_serializing_if = "is_default")]
+    kinetic_spread: f64,
+    #[serde(default, skip_serializing_if = "is_default")]
+    kinetic_correlation: f64,
+    rig: crate::model::slider::SliderRig,
+    kinetic: crate::model::slider::KineticLaw,
+    #[serde(rename = "static")]
+    static_friction: crate::model::slider::StaticFriction,
+    #[serde(default, skip_serializing_if = "is_default")]
+    effects: crate::model::slider::SliderEffects,
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    stderr: BTreeMap<String, f64>,
+    #[serde(default, skip_serializing_if = "is_default")]
+    simulation: SimulationSpec,
+}
+
 fn is_default<T: Default + PartialEq>(t: &T) -> bool {
     *t == T::default()
 }
@@ -61,13 +81,7 @@ pub fn parse_model(text: &str, file: &str) -> Result<ModelFile, InputError> {
         Some(_) => {
             return Err(err(tomlfile::line_of(text, &["kind"]), Some("kind"), "must be a string".into()))
         }
-        None => {
-            return Err(err(
-                None,
-                Some("kind"),
-                "missing: say `kind = \"belt\"` or `kind = \"driven_mass\"`".into(),
-            ))
-        }
+        None => return Err(err(None, Some("kind"), format!("missing: say `kind = ...`, one of {KINDS}"))),
     };
     let mf = match kind.as_str() {
         "belt" => {
@@ -90,11 +104,26 @@ pub fn parse_model(text: &str, file: &str) -> Result<ModelFile, InputError> {
                 simulation: f.simulation,
             }
         }
+        "spring_slider" => {
+            let f: SliderFile = tomlfile::parse(text, file)?;
+            ModelFile {
+                model: Model::SpringSlider(crate::model::slider::SliderModel {
+                    rig: f.rig,
+                    kinetic: f.kinetic,
+                    static_friction: f.static_friction,
+                    kinetic_spread: f.kinetic_spread,
+                    kinetic_correlation: f.kinetic_correlation,
+                    effects: f.effects,
+                }),
+                stderr: f.stderr,
+                simulation: f.simulation,
+            }
+        }
         other => {
             return Err(err(
                 tomlfile::line_of(text, &["kind"]),
                 Some("kind"),
-                format!("unknown rig kind `{other}`: expected `belt` or `driven_mass`"),
+                format!("unknown rig kind `{other}`: expected {KINDS}"),
             ))
         }
     };
@@ -104,6 +133,9 @@ pub fn parse_model(text: &str, file: &str) -> Result<ModelFile, InputError> {
     }
     Ok(mf)
 }
+
+/// The kinds a model file may declare.
+const KINDS: &str = "`belt`, `driven_mass` or `spring_slider`";
 
 /// Render a model file as TOML (what `identify` writes).
 pub fn to_toml(mf: &ModelFile) -> String {
@@ -120,6 +152,17 @@ pub fn to_toml(mf: &ModelFile) -> String {
             kind: "driven_mass".into(),
             rig: m.rig.clone(),
             friction: m.friction.clone(),
+            effects: m.effects.clone(),
+            stderr: mf.stderr.clone(),
+            simulation: mf.simulation.clone(),
+        }),
+        Model::SpringSlider(m) => toml::to_string(&SliderFile {
+            kind: "spring_slider".into(),
+            kinetic_spread: m.kinetic_spread,
+            kinetic_correlation: m.kinetic_correlation,
+            rig: m.rig.clone(),
+            kinetic: m.kinetic.clone(),
+            static_friction: m.static_friction.clone(),
             effects: m.effects.clone(),
             stderr: mf.stderr.clone(),
             simulation: mf.simulation.clone(),
@@ -200,6 +243,7 @@ fn first_violation(mf: &ModelFile) -> Option<Violation> {
                 checks.add("effects.stribeck.delta", s.delta, POSITIVE);
             }
         }
+        Model::SpringSlider(m) => check_slider(&mut checks, m),
     }
     let s = &mf.simulation;
     if let Some(v) = s.v_b {
@@ -236,12 +280,52 @@ fn first_violation(mf: &ModelFile) -> Option<Violation> {
     checks.first_violation()
 }
 
+/// Ranges of a slider model: a law that weakens (or not) but stays a friction law.
+pub(crate) fn check_slider(checks: &mut Checks, m: &crate::model::slider::SliderModel) {
+    use crate::model::slider::KineticLaw;
+    checks.add("rig.m", m.rig.m, POSITIVE);
+    checks.add("rig.k", m.rig.k, POSITIVE);
+    checks.add("rig.V", m.rig.v_drive, ANY);
+    if let Some(n) = m.rig.normal {
+        checks.add("rig.N", n, POSITIVE);
+    }
+    match m.kinetic {
+        KineticLaw::Linear { mu_k, gamma } => {
+            checks.add("kinetic.mu_k", mu_k, NON_NEGATIVE);
+            checks.add("kinetic.gamma", gamma, ANY);
+        }
+        KineticLaw::Stribeck { mu_c, dmu, v_s } => {
+            checks.add("kinetic.mu_c", mu_c, NON_NEGATIVE);
+            checks.add("kinetic.dmu", dmu, ANY);
+            checks.add("kinetic.v_s", v_s, POSITIVE);
+        }
+        KineticLaw::Rate { mu_r, b, v_c } => {
+            checks.add("kinetic.mu_r", mu_r, NON_NEGATIVE);
+            checks.add("kinetic.b", b, ANY);
+            checks.add("kinetic.v_c", v_c, POSITIVE);
+        }
+    }
+    checks.add("static.mu_s", m.static_friction.mu_s, NON_NEGATIVE);
+    checks.add("static.spread", m.static_friction.spread, NON_NEGATIVE);
+    checks.add("kinetic_spread", m.kinetic_spread, NON_NEGATIVE);
+    checks.add(
+        "kinetic_correlation",
+        m.kinetic_correlation,
+        (|v| (-1.0..=1.0).contains(&v), "must be in [-1, 1]"),
+    );
+    if let Some(a) = &m.effects.aging {
+        checks.add("effects.aging.beta", a.beta, ANY);
+        checks.add("effects.aging.tau", a.tau, POSITIVE);
+    }
+}
+
 /// The names of a model's numeric parameters (the leaves of its file), so that a
 /// standard error names something that exists.
 pub fn parameter_names(model: &Model) -> Vec<String> {
     let value = match model {
         Model::Belt(m) => toml::Value::try_from(m),
         Model::DrivenMass(m) => toml::Value::try_from(m),
+        Model::SpringSlider(m) => toml::Value::try_from(m),
     }
     .expect("a model serialises");
     let mut out = Vec::new();

@@ -218,10 +218,21 @@ pub struct RigFile {
 pub enum AnyRig {
     Belt(RigFile),
     DrivenMass(super::driven::DrivenRigFile),
+    SpringSlider(super::slider::SliderRigFile),
+}
+
+impl AnyRig {
+    pub fn kind(&self) -> &'static str {
+        match self {
+            AnyRig::Belt(_) => "belt",
+            AnyRig::DrivenMass(_) => "driven_mass",
+            AnyRig::SpringSlider(_) => "spring_slider",
+        }
+    }
 }
 
 /// The rig kinds a rig file may declare.
-const KINDS: &str = "`belt` or `driven_mass`";
+const KINDS: &str = "`belt`, `driven_mass` or `spring_slider`";
 
 pub fn read_any_rig(path: &Path) -> Result<AnyRig> {
     let text =
@@ -229,6 +240,7 @@ pub fn read_any_rig(path: &Path) -> Result<AnyRig> {
     let file = path.display().to_string();
     Ok(match kind(&text, &file)?.as_str() {
         "driven_mass" => AnyRig::DrivenMass(super::driven::parse_driven_rig(&text, &file)?),
+        "spring_slider" => AnyRig::SpringSlider(super::slider::parse_slider_rig(&text, &file)?),
         _ => AnyRig::Belt(parse_rig(&text, &file)?),
     })
 }
@@ -239,6 +251,9 @@ pub fn read_rig(path: &Path) -> Result<RigFile> {
         AnyRig::DrivenMass(r) => {
             Err(Error::Input(r.error_at("kind", "a belt rig is needed here, this is `driven_mass`".into())))
         }
+        AnyRig::SpringSlider(r) => {
+            Err(Error::Input(r.error_at("kind", "a belt rig is needed here, this is `spring_slider`".into())))
+        }
     }
 }
 
@@ -246,7 +261,7 @@ pub fn read_rig(path: &Path) -> Result<RigFile> {
 fn kind(text: &str, file: &str) -> std::result::Result<String, InputError> {
     let table: toml::Table = tomlfile::parse(text, file)?;
     match table.get("kind").and_then(|k| k.as_str()) {
-        Some(k @ ("belt" | "driven_mass")) => Ok(k.to_string()),
+        Some(k @ ("belt" | "driven_mass" | "spring_slider")) => Ok(k.to_string()),
         Some(other) => Err(tomlfile::at_key(
             text,
             file,

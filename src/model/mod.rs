@@ -5,6 +5,7 @@
 //! settings of a simulation run. Field names are docs/model.md's (`Ts_p`, `Tinf_n`, `mu0`).
 
 pub mod paper;
+pub mod slider;
 
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -15,9 +16,11 @@ pub fn unit(name: &str) -> &'static str {
     match name {
         "Ts_p" | "Tmin_p" | "Tinf_n" | "A1" | "A2" | "Tc" | "Ts" | "Fp" | "Fc" | "Fc_p" | "Fc_n" | "Fs"
         | "offset" => "N",
-        "vmax_p" | "t1" | "t2" | "vs" => "m/s",
+        "vmax_p" | "t1" | "t2" | "vs" | "v_s" | "v_c" => "m/s",
         "Fv" | "Fv_p" | "Fv_n" => "N s/m",
-        "mu0" | "delta" | "g" | "d" | "eps" => "1",
+        "mu0" | "delta" | "g" | "d" | "eps" | "mu_s" | "spread" | "mu_k" | "mu_c" | "dmu" | "mu_r" | "b"
+        | "beta" => "1",
+        "gamma" => "s/m",
         "tau" => "s",
         "s0" => "m",
         "f" => "Hz",
@@ -455,6 +458,7 @@ pub struct SimulationSpec {
 pub enum Model {
     Belt(BeltModel),
     DrivenMass(DrivenModel),
+    SpringSlider(slider::SliderModel),
 }
 
 impl Model {
@@ -462,6 +466,7 @@ impl Model {
         match self {
             Model::Belt(_) => "belt",
             Model::DrivenMass(_) => "driven_mass",
+            Model::SpringSlider(_) => "spring_slider",
         }
     }
 }

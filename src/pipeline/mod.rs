@@ -4,4 +4,5 @@
 
 pub mod belt;
 pub mod driven;
+pub mod slider;
 pub mod validate;

@@ -161,10 +161,7 @@ pub fn score(
             })))
         }
         (m, r) => {
-            let rig_kind = match r {
-                AnyRig::Belt(_) => "belt",
-                AnyRig::DrivenMass(_) => "driven_mass",
-            };
+            let rig_kind = r.kind();
             Err(refuse(format!(
                 "the model file {} is of kind `{}` but the rig file {} is of kind `{rig_kind}`: a model is scored on recordings of its own rig kind",
                 model_path.display(),

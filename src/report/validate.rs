@@ -16,6 +16,7 @@ fn params_json(m: &Model) -> serde_json::Value {
     let v = match m {
         Model::Belt(m) => toml::Value::try_from(m),
         Model::DrivenMass(m) => toml::Value::try_from(m),
+        Model::SpringSlider(m) => toml::Value::try_from(m),
     };
     v.ok().and_then(|v| serde_json::to_value(v).ok()).unwrap_or(serde_json::Value::Null)
 }

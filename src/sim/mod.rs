@@ -9,6 +9,7 @@ pub mod dopri5;
 pub mod driven;
 pub mod hybrid;
 pub mod rk;
+pub mod slider;
 
 pub use hybrid::{Budget, Settings, Stats};
 pub use rk::Method;
