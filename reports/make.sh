@@ -10,3 +10,4 @@ f=fixtures/models
 "$bin" simulate --preset paper --out reports/paper/run.csv
 "$bin" identify fixtures/emps/emps_estimation.csv --rig fixtures/emps/emps_rig.toml --out reports/emps
 "$bin" validate reports/si/model.toml $f/effect_pivot_friction_noisy.csv --rig $f/si_rig.toml --out reports/validate_pivot
+cargo run --release --quiet --example slider_runs -- --data ../shared/data/stickslip --out reports/slider > /dev/null
