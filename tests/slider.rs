@@ -302,3 +302,49 @@ fn the_real_excerpt_runs_end_to_end_at_the_loading_rate_of_its_rig() {
     assert!(pm.is_finite() && pm > 0.0);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// What the spike rejection does: the same synthetic run identified with the Hampel
+/// filter and without it (the Huber loss alone against the spikes).
+#[test]
+fn a_run_with_spikes_with_and_without_their_rejection() {
+    let model = truth(168.0, 1.1e-3, None);
+    let dir = std::env::temp_dir().join(format!("frictionid-slider-spikes-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("run.csv");
+    write_csv(&csv, &synthetic(&model, 14.0, 3));
+    // The breakaways the simulation drew (the same seed as the recording's).
+    let run = SliderRun { t0: 0.0, duration: 14.0, rate: None, f0: 0.0, v0: 0.0 };
+    let tr = simulate_slider(&model, Levels::Drawn { seed: 3 }, &run, &Settings::new()).unwrap();
+    let drawn: Vec<f64> = tr.switches.iter().filter(|s| s.from == 0).skip(1).map(|s| s.f).collect();
+    let truth_mean = drawn.iter().sum::<f64>() / drawn.len() as f64;
+    let mut errors = Vec::new();
+    for despike in ["", "[despike]\nhalf_width = 0\n"] {
+        let rig_path = rig_file(&dir, 168.0, 1.1e-3);
+        let text = std::fs::read_to_string(&rig_path).unwrap() + despike;
+        std::fs::write(&rig_path, text).unwrap();
+        let rig = match frictionid::io::rig::read_any_rig(&rig_path).unwrap() {
+            frictionid::io::rig::AnyRig::SpringSlider(r) => r,
+            _ => unreachable!(),
+        };
+        let id =
+            frictionid::pipeline::slider::identify_slider(&[csv.clone()], &rig, false, &mut |_| {}).unwrap();
+        let (lo, hi) = id.speeds;
+        let worst = id.laws.first().map_or(f64::INFINITY, |fit| {
+            (0..=20)
+                .map(|k| lo + (hi - lo) * k as f64 / 20.0)
+                .map(|u| (fit.law.eval(u) - model.kinetic.eval(u)).abs() / model.kinetic.eval(u))
+                .fold(0.0f64, f64::max)
+        });
+        let mu_s = id.breakaways.mu_s.mean;
+        eprintln!(
+            "{despike:?}: {} spikes replaced, law off by {:.3} %, mean breakaway {mu_s:.4} (drawn {truth_mean:.4})",
+            id.p.spikes,
+            100.0 * worst
+        );
+        errors.push((worst, (mu_s - truth_mean).abs()));
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(errors[0].0 < 0.03, "with spike rejection the law is off by {:.2} %", 100.0 * errors[0].0);
+    assert!(errors[0].1 < 0.003, "with spike rejection the breakaways are off by {:.4}", errors[0].1);
+    assert!(errors[0].0 <= errors[1].0, "spike rejection made the law worse: {errors:?}");
+}
