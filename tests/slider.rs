@@ -326,8 +326,13 @@ fn a_run_with_spikes_with_and_without_their_rejection() {
             frictionid::io::rig::AnyRig::SpringSlider(r) => r,
             _ => unreachable!(),
         };
-        let id =
-            frictionid::pipeline::slider::identify_slider(&[csv.clone()], &rig, false, &mut |_| {}).unwrap();
+        let id = frictionid::pipeline::slider::identify_slider(
+            std::slice::from_ref(&csv),
+            &rig,
+            false,
+            &mut |_| {},
+        )
+        .unwrap();
         let (lo, hi) = id.speeds;
         let worst = id.laws.first().map_or(f64::INFINITY, |fit| {
             (0..=20)
