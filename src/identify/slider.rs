@@ -173,14 +173,8 @@ pub fn process(rec: &SliderRecording, rig_file: &SliderRigFile) -> Result<Proces
             format!("{} samples are too few for a derivative window of {window}", clean.len()),
         ));
     }
-    // An even-order elliptic low-pass passes DC at the bottom of its ripple (0.1 dB,
-    // twice over forward and back): divided out, since the force's level is the result.
-    let dc: f64 = sos.iter().map(|s| (s[0] + s[1] + s[2]) / (s[3] + s[4] + s[5])).product();
     let chain = |s: &[f64]| -> Result<(Vec<f64>, Vec<f64>, Vec<f64>)> {
-        let mut f = iir::sosfiltfilt(&sos, s, None).map_err(|e| input(&rec.file, format!("filter: {e}")))?;
-        for v in f.iter_mut() {
-            *v /= dc * dc;
-        }
+        let f = iir::sosfiltfilt(&sos, s, None).map_err(|e| input(&rec.file, format!("filter: {e}")))?;
         let d = |k| {
             savgol::savgol_filter(&f, window, p, k, rec.dt)
                 .map_err(|e| input(&rec.file, format!("derivative: {e}")))

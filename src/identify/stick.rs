@@ -294,20 +294,20 @@ mod tests {
     /// Noise-free, a breakaway after which the friction drops (dwell) is located to a
     /// tenth of a millisecond, one after which it only bends to a millisecond. At the
     /// fixtures' sensor noise (10 um, 1e-4 rad) a drop is located to 2.5 ms, with a
-    /// fifth of the low-passed force's error; without one the departure starts as a
+    /// quarter of the low-passed force's error; without one the departure starts as a
     /// cubic, lost in the noise for milliseconds, and the estimate is late by 4 to 5 ms
-    /// (1.4 times the low-passed force's error, a near-constant bias that the dwell
+    /// (twice the low-passed force's error, a near-constant bias that the dwell
     /// signature's intercept takes up). The stick time inherits the re-stick's error:
     /// the block joins the belt smoothly.
     #[test]
     fn breakaways_match_the_simulator() {
         // Measured: rms force errors 0.003, 0.045, 0.159 and 0.466 N against the
-        // low-passed force's 0.248, 0.177, 0.815 and 0.342 N.
+        // low-passed force's 0.096, 0.052, 0.658 and 0.235 N.
         let cases = [
             (true, 0.0, [2e-4, 4e-3, 0.02], 0.1),
-            (false, 0.0, [1e-3, 4e-3, 0.1], 0.5),
+            (false, 0.0, [1e-3, 4e-3, 0.1], 1.0),
             (true, 1.0, [3e-3, 0.02, 0.35], 0.3),
-            (false, 1.0, [7e-3, 0.01, 0.7], 1.5),
+            (false, 1.0, [7e-3, 0.01, 0.7], 2.5),
         ];
         for (dwell, noise, tol, ratio) in cases {
             let [t, ts, f, rms, filtered] = errors(dwell, noise);

@@ -136,12 +136,22 @@ impl Default for FilterSpec {
 
 impl FilterSpec {
     /// The sections of this low-pass with cutoff `wn` (a fraction of Nyquist); rp and rs
-    /// apply to the elliptic design only (a Butterworth filter has neither).
+    /// apply to the elliptic design only (a Butterworth filter has neither). Scaled to
+    /// pass DC unchanged: an even-order elliptic design (SciPy's, and the paper's) passes
+    /// it at the bottom of its ripple, 10^(-rp/20), which forward and back would take
+    /// 2.3 % off every level with rp = 0.1 dB (positions, forces, what they reconstruct).
     pub fn sos(&self, wn: f64) -> std::result::Result<Vec<[f64; 6]>, String> {
-        match self.design.as_str() {
+        let mut sos = match self.design.as_str() {
             "butterworth" => crate::signal::design::butter_sos(self.order, wn),
             _ => crate::signal::design::ellip_sos(self.order, self.rp, self.rs, wn),
+        }?;
+        let dc: f64 = sos.iter().map(|s| (s[0] + s[1] + s[2]) / (s[3] + s[4] + s[5])).product();
+        if dc.is_finite() && dc > 0.0 {
+            for b in &mut sos[0][..3] {
+                *b /= dc;
+            }
         }
+        Ok(sos)
     }
 }
 
@@ -531,6 +541,23 @@ fn resample(t: &[f64], y: &[f64], t0: f64, dt: f64) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// SciPy's even-order elliptic design passes a constant at 0.9886 (0.1 dB down);
+    /// forward and back, 0.977. The rig's filter passes it whole.
+    #[test]
+    fn the_low_pass_passes_a_level_unchanged() {
+        for design in ["elliptic", "butterworth"] {
+            let spec = FilterSpec { design: design.into(), ..FilterSpec::default() };
+            let sos = spec.sos(0.05).unwrap();
+            let x = vec![0.35; 4000];
+            let y = crate::signal::iir::sosfiltfilt(&sos, &x, None).unwrap();
+            let worst = y.iter().map(|v| (v - 0.35).abs()).fold(0.0f64, f64::max);
+            assert!(worst < 1e-12, "{design}: a level of 0.35 comes out off by {worst:e}");
+        }
+        let raw = crate::signal::design::ellip_sos(4, 0.1, 60.0, 0.05).unwrap();
+        let dc: f64 = raw.iter().map(|s| (s[0] + s[1] + s[2]) / (s[3] + s[4] + s[5])).product();
+        assert!((dc - 10f64.powf(-0.1 / 20.0)).abs() < 1e-9, "SciPy's design passes DC at {dc}");
+    }
 
     const RIG: &str =
         "kind = \"belt\"\n[rig]\nm = 1\nJ = 1\nr = 1\nk1 = 1\nk2 = 1\nk3 = 1\n[belt]\nv_b = 0.1\n\
