@@ -742,10 +742,24 @@ pub fn output_error(p: &Processed, ev: &[Event], start: &KineticLaw) -> Option<L
         let mut lambda = 1e-3;
         let mut c = cost(&r, &weights);
         let mut done = false;
-        for _ in 0..200 {
+        for _ in 0..2000 {
             iterations += 1;
             let (jtj, g) = normal(&jacobian(&q, &r), &r, &weights);
             let minus_g: Vec<f64> = g.iter().map(|v| -v).collect();
+            // Converged when a step moves every parameter by less than a thousandth of
+            // its standard error (the cost's flat directions included), not when the
+            // cost merely stops falling fast.
+            let var = c / (n as f64 - np as f64).max(1.0);
+            let se: Vec<f64> = (0..np)
+                .map(|j| {
+                    let mut unit = vec![0.0; np];
+                    unit[j] = 1.0;
+                    match j < nl {
+                        true => jtj.solve(&unit).map_or(f64::INFINITY, |x| (var * x[j]).max(0.0).sqrt()),
+                        false => (var / jtj.dk[j - nl]).sqrt(),
+                    }
+                })
+                .collect();
             let mut improved = false;
             for _ in 0..12 {
                 let Some(h) = jtj.damped(lambda).solve(&minus_g) else { break };
@@ -753,13 +767,12 @@ pub fn output_error(p: &Processed, ev: &[Event], start: &KineticLaw) -> Option<L
                 let rt = residuals(&trial);
                 let ct = cost(&rt, &weights);
                 if ct.is_finite() && ct < c {
-                    let rel = (c - ct) / c;
+                    done = h.iter().zip(&se).all(|(h, se)| h.abs() < 1e-3 * se);
                     q = trial;
                     r = rt;
                     c = ct;
                     lambda = (lambda / 3.0).max(1e-12);
                     improved = true;
-                    done = rel < 1e-6;
                     break;
                 }
                 lambda *= 4.0;
