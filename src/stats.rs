@@ -126,6 +126,17 @@ pub fn chi2_sf(x: f64, dof: f64) -> f64 {
     gamma_q(0.5 * dof, 0.5 * x)
 }
 
+/// The middle element of `v` (the upper one of an even count), NaN for none; `v` is
+/// reordered.
+pub fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    let m = v.len() / 2;
+    v.select_nth_unstable_by(m, |a, b| a.total_cmp(b));
+    v[m]
+}
+
 /// Least squares of `y` on the columns of `x` (an intercept is added): the coefficient
 /// of the column `target`, its standard error, and their ratio, the z-score.
 pub fn regression_z(y: &[f64], x: &[Vec<f64>], target: usize) -> Option<(f64, f64, f64)> {

@@ -79,14 +79,6 @@ pub fn library() -> Vec<Box<dyn Effect>> {
     ]
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
 /// `stribeck`: the linear branch curved. Signature: curvature of the slip residual
 /// against u on T+ (the u^2 term, beside the line, of the residual's regression).
 struct StribeckEffect;
@@ -152,7 +144,7 @@ impl Effect for DwellEffect {
     }
     fn signature(&self, _m: &BeltModel, r: &Residuals) -> Signature {
         let b = &r.breakaways;
-        let tau0 = median(b.iter().map(|b| b.ts).collect());
+        let tau0 = crate::stats::median(&mut b.iter().map(|b| b.ts).collect::<Vec<_>>());
         let start = vec![0.1, tau0.max(r.dt)];
         if b.len() < 10 {
             return Signature::none("too few breakaways", start);
@@ -168,7 +160,7 @@ impl Effect for DwellEffect {
                 // The gain start: the mean excess over the static value, as the factor
                 // at the median stick time; else (a base whose static values absorbed the
                 // gain) the slope, y ~ T0 g ln ts near the middle.
-                let t0 = median(b.iter().map(|b| b.static_value).collect());
+                let t0 = crate::stats::median(&mut b.iter().map(|b| b.static_value).collect::<Vec<_>>());
                 let excess = y.iter().sum::<f64>() / y.len() as f64 / t0.max(1e-12);
                 let g = if excess > 0.0 { excess / (1.0 - (-1.0f64).exp()) } else { c / t0.max(1e-12) };
                 Signature {

@@ -19,6 +19,7 @@ use crate::model::slider::{KineticLaw, SliderModel, SliderRig, StaticFriction};
 use crate::signal::{iir, noise, savgol};
 use crate::sim::slider::{simulate_slider, Levels, SliderRun};
 use crate::sim::Settings;
+use crate::stats::median;
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
@@ -97,15 +98,6 @@ pub fn despike(x: &[f64], half: usize, threshold: f64) -> (Vec<f64>, usize) {
         }
     }
     (out, count)
-}
-
-fn median(v: &mut [f64]) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    let m = v.len() / 2;
-    v.select_nth_unstable_by(m, |a, b| a.total_cmp(b));
-    v[m]
 }
 
 /// The `q`-quantile (0..1) of `v`.
@@ -289,6 +281,17 @@ pub enum Regime {
 }
 
 impl Regime {
+    /// Stick-slip where at least three cycles' median stick phase outlasts half a period
+    /// of the slider on its spring; else oscillation where it moves; else steady.
+    pub fn classify(cycles: usize, median_stick: f64, period: f64, moving: bool) -> Regime {
+        if cycles >= 3 && median_stick >= 0.5 * period {
+            Regime::StickSlip
+        } else if moving {
+            Regime::Oscillation
+        } else {
+            Regime::Steady
+        }
+    }
     pub fn words(&self) -> &'static str {
         match self {
             Regime::StickSlip => "stick-slip",
@@ -362,13 +365,8 @@ pub fn statistics(p: &Processed, ev: &[Event]) -> Statistics {
     }
     let stick_fraction = if span > 0.0 { (stuck / span).min(1.0) } else { 0.0 };
     let median_stick = quantile(&sticks, 0.5);
-    let regime = if ev.len() >= 3 && median_stick >= 0.5 * p.rig.period() {
-        Regime::StickSlip
-    } else if ev.len() >= 3 || quantile(&p.v, 0.95) - quantile(&p.v, 0.05) > 10.0 * p.sigma_v {
-        Regime::Oscillation
-    } else {
-        Regime::Steady
-    };
+    let moving = ev.len() >= 3 || quantile(&p.v, 0.95) - quantile(&p.v, 0.05) > 10.0 * p.sigma_v;
+    let regime = Regime::classify(ev.len(), median_stick, p.rig.period(), moving);
     Statistics {
         regime,
         events: ev.len(),

@@ -66,13 +66,7 @@ pub fn predict(model: &SliderModel, p: &Processed) -> Result<Predicted> {
         n_events += breaks.len();
     }
     let median_stick = crate::identify::slider::quantile(&sticks, 0.5);
-    let regime = if periods.len() >= 3 && median_stick >= 0.5 * p.rig.period() {
-        Regime::StickSlip
-    } else if n_events > 0 {
-        Regime::Oscillation
-    } else {
-        Regime::Steady
-    };
+    let regime = Regime::classify(periods.len(), median_stick, p.rig.period(), n_events > 0);
     Ok(Predicted {
         regime,
         events: n_events / PREDICTION_SEEDS as usize,

@@ -36,10 +36,9 @@ fn model_file(id: &SliderIdentified, m: &SliderModel) -> ModelFile {
             }
         }
     }
-    let mut rig = m.rig.clone();
-    rig.v_drive *= id.p.direction;
+    // The recording's drive direction, which the processing had turned forward.
     let mut m = m.clone();
-    m.rig = rig;
+    m.rig.v_drive *= id.p.direction;
     match &id.aging {
         Some(a) if m.effects.aging.is_some() => {
             stderr.insert("beta".into(), a.se_beta);
