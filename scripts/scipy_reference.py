@@ -54,10 +54,44 @@ rtol 1e-11 and 1e-12. Benchmark baseline:
     python3 scripts/scipy_reference.py bench [--rtol R] [--atol A]
 
 prints one JSON line per case (si_pos 600 s sampled at 1 kHz; paper preset
-t in [0, 5000] sampled at 10 Hz). Versions are pinned in scripts/requirements.txt.
+t in [0, 5000] sampled at 10 Hz).
+
+Belt-speed sweep of fixtures/models/si_damped.toml (c2 = 10 N s/m; steady
+sliding linearly stable above v_b ~ 0.56 m/s), the oracle for the Rust sweep's
+limit-cycle statistics. Each point overrides the file's v_b and runs from rest;
+the tail window's statistics come from the segments' dense output
+(tail_stats(): x extrema at the zeros of v, located by brentq, window ends
+included; period = mean spacing of the x maxima; stick time; switchings of the
+whole run, kink restarts excluded; cycle_stick_fraction = stick time between
+the first and the last x maximum / the time between them; breakaway_period =
+mean spacing of the tail's stick-to-slip switching times):
+
+    python3 scripts/scipy_reference.py sweep-fixture
+
+writes fixtures/scipy/sweep_si_damped.csv (v_b in 0.1..0.9 step 0.2, 30 s, tail
+[20, 30], rtol 1e-13, atol 1e-15) and prints each point's agreement with rtol
+1e-10 (written to the header too), so a test knows how many digits to demand.
+It also writes fixtures/scipy/sweep_si_damped_linear.csv, the analytic linear
+stability of steady sliding (linear_point(): v = w = 0 on the T_- branch,
+u = v_b; equilibrium by numpy.linalg.solve, 4x4 Jacobian with the analytic
+slope dT_-/du, numpy.linalg.eigvals) for v_b in 0.05..1.0 step 0.05, the
+growth = 0 threshold by brentq (header line "# threshold v_b = ... frequency =
+..."), and the cross-check of the damped period 1/frequency against the sweep's
+period at v_b 0.7 and 0.9.
+
+    python3 scripts/scipy_reference.py sweep-bench [--points 60] [--lo 0.05]
+        [--hi 1.0] [--duration 60] [--tail 10] [--rtol 1e-10] [--atol rtol*1e-2]
+
+runs the points of numpy.linspace(lo, hi, points) one after the other and
+prints one JSON line (total and per-point wall time, per-point statistics;
+period null where NaN), the baseline the Rust sweep benchmark compares with.
+Where sliding is stable the tail's oscillation is whatever is left of the
+decay: once it is down to the integration error (above v_b ~ 0.75 at 60 s) its
+period and n_max are noise. Versions are pinned in scripts/requirements.txt.
 """
 
 import argparse
+import copy
 import json
 import math
 import sys
@@ -90,7 +124,8 @@ class Rig:
         tp, tm = fr["t_plus"], fr["t_minus"]
         self.name = Path(path).stem
         self.m = float(rig["m"])
-        self.M = float(rig["J"]) / float(rig["r"]) ** 2
+        self.r = float(rig["r"])
+        self.M = float(rig["J"]) / self.r ** 2
         self.k1, self.k2, self.k3 = float(rig["k1"]), float(rig["k2"]), float(rig["k3"])
         self.c1, self.c2 = float(rig["c1"]), float(rig["c2"])
         self.mu0 = float(fr["mu0"])
@@ -346,7 +381,7 @@ def segment_stop(sol, events, t0, stats):
     return t_stop, ev
 
 
-def simulate(rig, t_end, rtol, atol, max_switchings=None, sample_rate=None):
+def simulate(rig, t_end, rtol, atol, max_switchings=None, sample_rate=None, on_segment=None):
     """Event-driven integration from rest at t = 0.
 
     Returns a dict with the switchings [(t, from, to)], the accepted-step
@@ -354,6 +389,9 @@ def simulate(rig, t_end, rtol, atol, max_switchings=None, sample_rate=None):
     truncated at each terminal event included), nfev, kink and diagnostic
     counters and, if sample_rate is given, samples (t, x, v, y, w) of the
     dense output at k / sample_rate for every k with k / sample_rate <= t_end.
+    on_segment, if given, is called as on_segment(t0, t_stop, mode, dense) after
+    every segment (dense: its OdeSolution, valid on [t0, t_stop]; the sweeps
+    read the tail statistics from it).
     """
     t = 0.0
     z = np.zeros(4)
@@ -392,6 +430,8 @@ def simulate(rig, t_end, rtol, atol, max_switchings=None, sample_rate=None):
         stats["steps"] += len(sol.t) - 1
         stats["nfev"] += sol.nfev
         t_stop, ev = segment_stop(sol, events, t, stats)
+        if on_segment is not None:
+            on_segment(t, t_stop, mode, sol.sol)
 
         if dense:
             # Samples in (previous stop, this stop]; a grid point at an event
@@ -563,6 +603,336 @@ def cmd_bench(args):
         print(f"# {name}: {fmt_stats(st)}", file=sys.stderr)
 
 
+SWEEP_MODEL = "si_damped"
+SWEEP_FIXTURE_VB = (0.1, 0.3, 0.5, 0.7, 0.9)
+SWEEP_COLUMNS = ("v_b", "x_end", "v_end", "phi_end", "w_end", "x_max", "x_min", "amplitude",
+                 "period", "n_max", "stick_fraction", "switchings", "cycle_stick_fraction",
+                 "breakaway_period")
+LINEAR_FIXTURE_VB = tuple(k / 20 for k in range(1, 21))  # 0.05, 0.1, ..., 1.0 (nearest doubles)
+LINEAR_COLUMNS = ("v_b", "x_eq", "phi_eq", "slope", "growth", "frequency")
+LINEAR_CHECK_VB = (0.7, 0.9)  # sweep points where sliding is stable: the tail is the decaying mode
+
+
+def tail_stats(segs, ta, tb, sub=16, switchings=()):
+    """Statistics of x over the tail window [ta, tb] from the segments' dense output.
+
+    segs: (t0, t_stop, mode, dense) in time order, covering [ta, tb]. The
+    local extrema of x are the zeros of v: maxima where v goes from > 0 to
+    <= 0, minima the other way. Every accepted step is sampled at `sub`
+    points (v is a degree-7 polynomial there, so a sign change missed between
+    samples would be a max/min pair closer than step/sub), each sign change is
+    refined with brentq on the dense output, and x is read there. The window
+    ends count as candidates for x_max / x_min. Stick time is the overlap of
+    the stick segments with the window (stick_fraction: over the whole
+    window, partial cycles at both ends included).
+
+    cycle_stick_fraction: the stick segments' overlap with [first, last] x
+    maximum in the window (the maxima whose spacing is `period`), divided by
+    last - first: whole cycles only (NaN with fewer than 2 maxima).
+    breakaway_period: mean spacing of the stick-to-slip switching times
+    (simulate()'s (t, STICK, slip) entries of `switchings`) with ta <= t <= tb
+    (NaN with fewer than 2).
+    """
+    tt, xx, vv, seg = [], [], [], []
+    stick = 0.0
+    frac = np.arange(sub) / sub
+    for i, (t0, t1, mode, dense) in enumerate(segs):
+        a, b = max(t0, ta), min(t1, tb)
+        if not b > a:
+            continue
+        if mode == STICK:
+            stick += b - a
+        knots = np.asarray(dense.ts)
+        edges = np.concatenate(([a], knots[(knots > a) & (knots < b)], [b]))
+        grid = np.append((edges[:-1, None] + np.diff(edges)[:, None] * frac).ravel(), b)
+        z = dense(grid)
+        tt.append(grid)
+        xx.append(z[0])
+        vv.append(z[1])
+        seg.append(np.full(grid.size, i))
+    tt, xx, vv, seg = (np.concatenate(a) for a in (tt, xx, vv, seg))
+    pos = vv > 0.0
+    maxima, minima = [], []
+    for j in np.nonzero(pos[:-1] != pos[1:])[0]:
+        if seg[j] == seg[j + 1]:
+            dense = segs[seg[j]][3]
+            tr = brentq(lambda t: dense(t)[1], tt[j], tt[j + 1], xtol=4 * EPS, rtol=4 * EPS)
+            xr = float(dense(tr)[0])
+        else:  # v = 0 right on a segment boundary (not met in practice)
+            tr, xr = tt[j + 1], xx[j + 1]
+        (maxima if pos[j] else minima).append((float(tr), xr))
+    x_max = max([xx[0], xx[-1]] + [x for _, x in maxima])
+    x_min = min([xx[0], xx[-1]] + [x for _, x in minima])
+    tmax = [t for t, _ in maxima]
+    period = (tmax[-1] - tmax[0]) / (len(tmax) - 1) if len(tmax) >= 2 else math.nan
+    if len(tmax) >= 2:
+        c0, c1 = tmax[0], tmax[-1]
+        cyc_stick = sum(max(0.0, min(t1, c1) - max(t0, c0))
+                        for t0, t1, mode, _ in segs if mode == STICK)
+        cycle_stick_fraction = cyc_stick / (c1 - c0)
+    else:
+        cycle_stick_fraction = math.nan
+    tbrk = [t for t, fr, to in switchings if fr == STICK and to != STICK and ta <= t <= tb]
+    breakaway_period = (tbrk[-1] - tbrk[0]) / (len(tbrk) - 1) if len(tbrk) >= 2 else math.nan
+    return dict(x_max=float(x_max), x_min=float(x_min), amplitude=float(x_max - x_min) / 2,
+                period=float(period), n_max=len(tmax), n_min=len(minima),
+                stick_fraction=stick / (tb - ta),
+                cycle_stick_fraction=float(cycle_stick_fraction),
+                breakaway_period=float(breakaway_period), n_breakaway=len(tbrk))
+
+
+def sweep_point(base, v_b, duration, tail, rtol, atol):
+    """One sweep point: the model at belt speed v_b from rest to `duration`, tail statistics."""
+    if v_b == 0.0:
+        raise ValueError("v_b = 0 has no initial slip mode")
+    rig = copy.copy(base)
+    rig.v_b = float(v_b)
+    ta = duration - tail
+    segs = []
+
+    def keep(t0, t1, mode, dense):
+        if t1 >= ta:
+            segs.append((t0, t1, mode, dense))
+
+    res = simulate(rig, duration, rtol, atol, on_segment=keep)
+    t0, t1, _, dense = segs[-1]
+    x, v, y, w = (float(c) for c in dense(min(duration, t1)))
+    row = dict(v_b=rig.v_b, x_end=x, v_end=v, phi_end=y / rig.r, w_end=w)
+    row.update(tail_stats(segs, ta, duration, switchings=res["switchings"]))
+    row["switchings"] = len(res["switchings"])
+    row["stats"] = res["stats"]
+    return row
+
+
+def cmp_abs(a, b):
+    """|a - b| for the self-consistency notes; NaN pairs reported like digits()."""
+    if math.isnan(a) or math.isnan(b):
+        return "both NaN" if math.isnan(a) and math.isnan(b) else "NaN vs number"
+    return f"|d| {abs(a - b):.1e}"
+
+
+def digits_note(a, b):
+    """digits(a, b) with its unit, for the self-consistency notes."""
+    d = digits(a, b)
+    return d if "NaN" in d else f"{d} digits"
+
+
+def digits(a, b):
+    """Agreeing significant digits of a and b (-log10 of the relative difference)."""
+    if math.isnan(a) or math.isnan(b):
+        return "both NaN" if math.isnan(a) and math.isnan(b) else "NaN vs number"
+    d = abs(a - b) / max(abs(a), abs(b), 1e-300)
+    return f"{-math.log10(d):.1f}" if d > 0 else "all"
+
+
+def linear_point(rig, v_b):
+    """Linear stability of steady sliding at belt speed v_b > 0 (T_- branch).
+
+    Steady sliding: v = w = 0, so v_rel = -v_b < 0, mode -1 and
+    F = +(T_-(u) + mu0 (k3 y + c2 w)) with u = v_b - v. The equilibrium
+    (v' = w' = 0 at v = w = 0) is linear in (x, y):
+
+        (k1 + k2) x - (k2 + mu0 k3) y = T_-(v_b)
+        -k2 x + (k2 + k3) y           = 0
+
+    Jacobian in (x, v, y, w), with dF/dv = T_-'(u) du/dv = -T_-'(v_b) (> 0 on
+    the falling branch: negative damping), dF/dy = mu0 k3, dF/dw = mu0 c2.
+    growth = max real part of its eigenvalues, frequency = |imag| / (2 pi) of
+    that eigenvalue (0 if it is real).
+    """
+    if not v_b > 0.0:
+        raise ValueError("linear_point: steady sliding on T_- needs v_b > 0")
+    r = rig
+    e1, e2 = math.exp(-v_b / r.t1), math.exp(-v_b / r.t2)
+    T = r.Tinf_n + r.A1 * e1 + r.A2 * e2
+    slope = -r.A1 / r.t1 * e1 - r.A2 / r.t2 * e2  # dT_-/du at u = v_b
+    A = np.array([[r.k1 + r.k2, -(r.k2 + r.mu0 * r.k3)],
+                  [-r.k2, r.k2 + r.k3]])
+    x_eq, y_eq = np.linalg.solve(A, np.array([T, 0.0]))
+    m, M = r.m, r.M
+    dF_dv = -slope
+    jac = np.array([
+        [0.0, 1.0, 0.0, 0.0],
+        [-(r.k1 + r.k2) / m, (-r.c1 + dF_dv) / m, (r.k2 + r.mu0 * r.k3) / m, (r.c1 + r.mu0 * r.c2) / m],
+        [0.0, 0.0, 0.0, 1.0],
+        [r.k2 / M, r.c1 / M, -(r.k2 + r.k3) / M, -(r.c1 + r.c2) / M],
+    ])
+    ev = np.linalg.eigvals(jac)
+    i = int(np.argmax(ev.real))
+    return dict(v_b=float(v_b), x_eq=float(x_eq), phi_eq=float(y_eq) / r.r, y_eq=float(y_eq),
+                slope=float(slope), growth=float(ev[i].real),
+                frequency=abs(float(ev[i].imag)) / (2.0 * math.pi),
+                normal=float(T + r.mu0 * r.k3 * y_eq), jac=jac, eigvals=ev)
+
+
+def jacobian_fd_check(base, v_b, h=1e-6):
+    """Max |J_fd - J| / max |J| of central differences of the slip RHS (mode -1) at the equilibrium.
+
+    Uses this script's own slip RHS, not the Rust code: it checks the
+    hand-derived Jacobian (signs included) against the simulated equations.
+    """
+    lp = linear_point(base, v_b)
+    rig = copy.copy(base)
+    rig.v_b = float(v_b)
+    z0 = np.array([lp["x_eq"], 0.0, lp["y_eq"], 0.0])
+    rhs, _ = slip_segment(rig, SLIP_NEG, False, False, 0.0, z0)
+    resid = float(np.max(np.abs(rhs(0.0, z0))))
+    jfd = np.column_stack([(rhs(0.0, z0 + h * e) - rhs(0.0, z0 - h * e)) / (2 * h) for e in np.eye(4)])
+    return float(np.max(np.abs(jfd - lp["jac"])) / np.max(np.abs(lp["jac"]))), resid
+
+
+def write_linear_fixture(base, sweep_rows):
+    """fixtures/scipy/sweep_<model>_linear.csv: analytic linear stability of steady sliding.
+
+    sweep_rows: the nonlinear sweep's rows, for the damped-period cross-check.
+    """
+    lo, hi = LINEAR_FIXTURE_VB[0], LINEAR_FIXTURE_VB[-1]
+    rows = [linear_point(base, vb) for vb in LINEAR_FIXTURE_VB]
+    g = [row["growth"] for row in rows]
+    changes = sum(1 for a, b in zip(g, g[1:]) if (a > 0) != (b > 0))
+    if changes != 1 or not (g[0] > 0 > g[-1]):
+        raise RuntimeError(f"growth must change sign exactly once on the grid (+ to -), got {changes}")
+    vb_c = brentq(lambda vb: linear_point(base, vb)["growth"], lo, hi, xtol=1e-14)
+    th = linear_point(base, vb_c)
+    print(f"== linear: threshold v_b = {vb_c:.15g} m/s (growth {th['growth']:.3e} 1/s), "
+          f"frequency = {th['frequency']:.15g} Hz")
+    for row in rows:
+        print(f"   v_b {row['v_b']:.2f}: x_eq {row['x_eq']:.10g} m, phi_eq {row['phi_eq']:.10g} rad, "
+              f"slope {row['slope']:.10g} N s/m, growth {row['growth']:.10g} 1/s, "
+              f"frequency {row['frequency']:.10g} Hz")
+    n_min = min(row["normal"] for row in rows + [th])
+    if not n_min > 0.0:
+        raise RuntimeError(f"steady sliding lifts off (T_- + mu0 dN = {n_min:g} N): the linearisation does not apply")
+    fd = [(vb, *jacobian_fd_check(base, vb)) for vb in (lo, vb_c, hi)]
+    fd_msg = ", ".join(f"v_b {vb:.3g}: {d:.1e} (|rhs(eq)| {res:.1e})" for vb, d, res in fd)
+    print(f"   Jacobian vs central differences (h 1e-6) of the slip RHS: {fd_msg}")
+    checks = []
+    by_vb = {row["v_b"]: row for row in sweep_rows}
+    for vb in LINEAR_CHECK_VB:
+        nl = by_vb[vb]["period"]
+        lin = 1.0 / linear_point(base, vb)["frequency"]
+        msg = (f"v_b {vb:g}: linear damped period 1/frequency = {lin:.10g} s, sweep_{SWEEP_MODEL}.csv "
+               f"period = {nl:.10g} s, relative difference (period - 1/frequency)/(1/frequency) = "
+               f"{(nl - lin) / lin:.2e}")
+        print("   cross-check: " + msg)
+        checks.append(msg)
+    path = OUT / f"sweep_{SWEEP_MODEL}_linear.csv"
+    with open(path, "w") as fh:
+        fh.write(f"# Independent analytic reference: linear stability of steady sliding of "
+                 f"fixtures/models/{SWEEP_MODEL}.toml (its v_b overridden), v_b in {lo:g}..{hi:g} step 0.05\n")
+        fh.write("# generated by: python3 scripts/scipy_reference.py sweep-fixture\n")
+        fh.write(f"# {versions()}\n")
+        fh.write("# steady sliding: v = w = 0, v_rel = -v_b < 0, F = +(T_-(u) + mu0 (k3 y + c2 w)), u = v_b - v; "
+                 "equilibrium (x_eq, y_eq) from (k1 + k2) x - (k2 + mu0 k3) y = T_-(v_b), "
+                 "-k2 x + (k2 + k3) y = 0 (numpy.linalg.solve); phi_eq = y_eq / r [rad]\n")
+        fh.write("# slope = dT_-/du at u = v_b [N s/m] (analytic); Jacobian in (x, v, y, w) with dF/dv = -slope, "
+                 "dF/dy = mu0 k3, dF/dw = mu0 c2; eigenvalues by numpy.linalg.eigvals\n")
+        fh.write("# growth = max real part of the eigenvalues [1/s]; frequency = |imag| / (2 pi) of that "
+                 "eigenvalue [Hz]; threshold: growth = 0 by scipy.optimize.brentq on "
+                 f"[{lo:g}, {hi:g}], xtol 1e-14; threshold v_b in m/s, frequency in Hz\n")
+        fh.write(f"# threshold v_b = {vb_c:.15g} frequency = {th['frequency']:.15g}\n")
+        fh.write(f"# contact: min over the rows and the threshold of T_-(v_b) + mu0 k3 y_eq = {n_min:.6g} N (> 0)\n")
+        fh.write(f"# Jacobian vs central differences (h 1e-6) of scripts/scipy_reference.py's slip RHS, "
+                 f"max |d| / max |J|: {fd_msg}\n")
+        for msg in checks:
+            fh.write(f"# cross-check: {msg}\n")
+        fh.write(",".join(LINEAR_COLUMNS) + "\n")
+        for row in rows:
+            fh.write(",".join(fmt_csv(row[c]) for c in LINEAR_COLUMNS) + "\n")
+    print(f"wrote {path.relative_to(ROOT)}")
+
+
+def cmd_sweep_fixture(args):
+    rtol, atol = 1e-13, 1e-15  # the switching fixtures' tolerances
+    r2, a2 = 1e-10, 1e-12      # self-consistency run (atol/rtol ratio kept)
+    duration, tail = 30.0, 10.0
+    base = Rig(MODELS / f"{SWEEP_MODEL}.toml")
+    rows, notes = [], []
+    for vb in SWEEP_FIXTURE_VB:
+        row = sweep_point(base, vb, duration, tail, rtol, atol)
+        chk = sweep_point(base, vb, duration, tail, r2, a2)
+        st = row["stats"]
+        msg = (f"v_b {vb:g}: rtol {r2:g} vs {rtol:g}: amplitude {digits(row['amplitude'], chk['amplitude'])}"
+               f" digits (|d| {abs(row['amplitude'] - chk['amplitude']):.1e} m),"
+               f" period {digits(row['period'], chk['period'])} digits,"
+               f" x_end {digits(row['x_end'], chk['x_end'])} digits;"
+               f" n_max {row['n_max']}/{chk['n_max']}, switchings {row['switchings']}/{chk['switchings']},"
+               f" stick_fraction |d| {abs(row['stick_fraction'] - chk['stick_fraction']):.1e},"
+               f" cycle_stick_fraction {cmp_abs(row['cycle_stick_fraction'], chk['cycle_stick_fraction'])},"
+               f" breakaway_period {digits_note(row['breakaway_period'], chk['breakaway_period'])}"
+               f" (n_breakaway {row['n_breakaway']}/{chk['n_breakaway']})")
+        print(f"== v_b {vb:g}: amplitude {row['amplitude']:.10g} m, period {row['period']:.10g} s, "
+              f"n_max {row['n_max']}, stick_fraction {row['stick_fraction']:.6g}, "
+              f"switchings {row['switchings']}, cycle_stick_fraction {row['cycle_stick_fraction']:.10g}, "
+              f"breakaway_period {row['breakaway_period']:.10g} s (n_breakaway {row['n_breakaway']})")
+        print("   stats:", fmt_stats(st))
+        print("   self-consistency:", msg)
+        notes.append(msg)
+        ev = {k: st[k] for k in ("liftoff", "recontact", "slip_starts_lifted", "vmax_crossings",
+                                 "missed_crossings_recovered", "zero_length_segments")}
+        notes.append(f"v_b {vb:g}: events {fmt_stats(ev)}, shortest stick {st['min_stick']:.3g} s, "
+                     f"shortest slip {st['min_slip']:.3g} s")
+        rows.append(row)
+    path = OUT / f"sweep_{SWEEP_MODEL}.csv"
+    with open(path, "w") as fh:
+        fh.write(f"# Independent SciPy reference: belt-speed sweep of fixtures/models/{SWEEP_MODEL}.toml "
+                 f"(its v_b overridden), each point from rest (x = v = y = w = 0) at t = 0 to t = {duration:g} s\n")
+        fh.write("# generated by: python3 scripts/scipy_reference.py sweep-fixture\n")
+        fh.write(f"# {versions()}\n")
+        fh.write(f"# method {METHOD} (scipy.integrate.solve_ivp), rtol {rtol:g}, atol {atol:g} "
+                 "(all four states), terminal events, restart at each event and kink\n")
+        fh.write(f"# *_end at t = {duration:g} s; phi = y / r [rad], w = y' [m/s]; tail window t in "
+                 f"[{duration - tail:g}, {duration:g}] s for the rest\n")
+        fh.write("# x_max/x_min: extremes of x over the tail (local maxima where v crosses 0 from > 0 to <= 0, "
+                 "minima upward, located on the dense output; window ends included); amplitude = (x_max - x_min)/2\n")
+        fh.write("# period: mean spacing of the tail's x maxima (NaN if fewer than 2), n_max their count; "
+                 f"stick_fraction: stick time in the tail / {tail:g} s; switchings: stick<->slip and slip "
+                 "reversals over the whole run (kink restarts not counted)\n")
+        fh.write("# cycle_stick_fraction: stick time between the tail's first and last x maximum (those of period) "
+                 "/ the time between them, whole cycles only (NaN if fewer than 2 maxima); breakaway_period: "
+                 "mean spacing of the stick-to-slip switching times in the tail (NaN if fewer than 2)\n")
+        for msg in notes:
+            fh.write(f"# {msg}\n")
+        fh.write(",".join(SWEEP_COLUMNS) + "\n")
+        for row in rows:
+            fh.write(",".join(fmt_csv(row[c]) for c in SWEEP_COLUMNS) + "\n")
+    print(f"wrote {path.relative_to(ROOT)}")
+    write_linear_fixture(base, rows)
+
+
+def fmt_csv(v):
+    if isinstance(v, int):
+        return str(v)
+    return "NaN" if math.isnan(v) else f"{v:.17g}"
+
+
+def cmd_sweep_bench(args):
+    base = Rig(MODELS / f"{SWEEP_MODEL}.toml")
+    grid = np.linspace(args.lo, args.hi, args.points)
+    per_point = []
+    t_all = time.perf_counter()
+    for vb in grid:
+        t0 = time.perf_counter()
+        row = sweep_point(base, float(vb), args.duration, args.tail, args.rtol, args.atol)
+        wall = time.perf_counter() - t0
+        per_point.append({
+            "v_b": row["v_b"], "amplitude": row["amplitude"],
+            # JSON has no NaN: a period with fewer than 2 maxima is null.
+            "period": None if math.isnan(row["period"]) else row["period"],
+            "stick_fraction": row["stick_fraction"], "switchings": row["switchings"],
+            "n_max": row["n_max"], "steps": row["stats"]["steps"], "wall_s": round(wall, 4),
+        })
+        print(f"# v_b {vb:.6g}: wall {wall:.3f} s, steps {row['stats']['steps']}, "
+              f"segments {row['stats']['segments']}, switchings {row['switchings']}, "
+              f"amplitude {row['amplitude']:.6g}", file=sys.stderr, flush=True)
+    wall = time.perf_counter() - t_all
+    print(json.dumps({
+        "case": "sweep", "model": SWEEP_MODEL, "points": args.points, "lo": args.lo, "hi": args.hi,
+        "duration": args.duration, "tail": args.tail, "rtol": args.rtol, "atol": args.atol,
+        "wall_s": round(wall, 4), "per_point": per_point, "versions": versions(),
+    }), flush=True)
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -570,13 +940,26 @@ def main(argv=None):
     b = sub.add_parser("bench", help="time si_pos (600 s, 1 kHz) and paper (to 5000, 10 Hz)")
     b.add_argument("--rtol", type=float, default=1e-10)
     b.add_argument("--atol", type=float, default=None, help="default: rtol * 1e-2")
+    sub.add_parser("sweep-fixture", help=f"write fixtures/scipy/sweep_{SWEEP_MODEL}.csv and sweep_{SWEEP_MODEL}_linear.csv")
+    w = sub.add_parser("sweep-bench", help=f"time a belt-speed sweep of {SWEEP_MODEL} (one JSON line)")
+    w.add_argument("--points", type=int, default=60)
+    w.add_argument("--lo", type=float, default=0.05)
+    w.add_argument("--hi", type=float, default=1.0)
+    w.add_argument("--duration", type=float, default=60.0)
+    w.add_argument("--tail", type=float, default=10.0)
+    w.add_argument("--rtol", type=float, default=1e-10)
+    w.add_argument("--atol", type=float, default=None, help="default: rtol * 1e-2")
     args = p.parse_args(argv)
+    if getattr(args, "atol", 0.0) is None:
+        args.atol = args.rtol * 1e-2
     if args.cmd == "fixtures":
         cmd_fixtures(args)
-    else:
-        if args.atol is None:
-            args.atol = args.rtol * 1e-2
+    elif args.cmd == "bench":
         cmd_bench(args)
+    elif args.cmd == "sweep-fixture":
+        cmd_sweep_fixture(args)
+    else:
+        cmd_sweep_bench(args)
 
 
 if __name__ == "__main__":

@@ -485,3 +485,89 @@ pub fn validate(
     progress("writing the report");
     report::validate::write(folder, &scored, &opts.model)
 }
+
+/// Options of `frictionid sweep` (also its command-line arguments).
+#[derive(Clone, Debug, clap::Args)]
+pub struct SweepOptions {
+    /// The model file to map (belt rig or spring-block slider).
+    pub model: PathBuf,
+    /// A constant and its grid, NAME=LO:HI:N: `v_b` (belt) or `V` (slider), or any
+    /// constant of the model file by its name (`mu0`, `k1`, `c2`, `Ts_p`, `gamma`,
+    /// `dwell_time.tau`). Twice for a two-constant map.
+    #[arg(long, required = true, value_name = "NAME=LO:HI:N")]
+    pub vary: Vec<String>,
+    /// Report folder: sweep.csv, summary.json, report.md and the figure.
+    #[arg(short, long)]
+    pub out: PathBuf,
+    /// The longest run a point may take before it is called unsettled [s].
+    #[arg(long, default_value_t = 60.0, value_parser = positive)]
+    pub duration: f64,
+    /// Relative tolerance of the integrator (default 1e-10).
+    #[arg(long)]
+    pub rtol: Option<f64>,
+}
+
+/// Run `sweep` and write its report.
+pub fn sweep(
+    opts: &SweepOptions,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<crate::report::identify::Written> {
+    use crate::sweep::{self as sw, Axis, Settle};
+    if opts.vary.len() > 2 {
+        return Err(Error::Usage("--vary at most twice: a sweep maps one or two constants".into()));
+    }
+    let axes = opts
+        .vary
+        .iter()
+        .map(|s| Axis::parse(s))
+        .collect::<std::result::Result<Vec<_>, _>>()
+        .map_err(Error::Usage)?;
+    let folder = stage_report(&opts.out, &[&opts.model])?;
+    let mf = crate::io::model_file::read_model(&opts.model)?;
+    let mut settings = Settings::new();
+    if let Some(r) = opts.rtol {
+        settings = settings.with_rtol(r).map_err(Error::Usage)?;
+    }
+    let how = Settle { t_max: opts.duration, tol: 1e-4 };
+    let in_file = |e: String| {
+        Error::Input(crate::InputError {
+            file: opts.model.display().to_string(),
+            line: None,
+            field: None,
+            message: e,
+        })
+    };
+    let map = match &mf.model {
+        Model::Belt(m) => {
+            let varied = axes.iter().any(|a| a.name == "v_b");
+            let v_b = match mf.simulation.v_b {
+                Some(v) => v,
+                None if varied => 0.0,
+                None => {
+                    return Err(Error::Usage(
+                        "the model file sets no belt velocity ([simulation] v_b): vary v_b or set it".into(),
+                    ))
+                }
+            };
+            let rig = sw::belt::BeltPoint {
+                model: m.clone(),
+                v_b,
+                initial: mf.simulation.initial.clone().unwrap_or_default(),
+                settings,
+            };
+            sw::sweep(&rig, &axes, &how, progress)
+        }
+        Model::SpringSlider(m) => {
+            sw::sweep(&sw::slider::SliderPoint::new(m, settings), &axes, &how, progress)
+        }
+        Model::DrivenMass(_) => {
+            return Err(Error::Usage(format!(
+                "{} is a driven-mass model: its motion is what the measured drive force makes it, with no \
+                 operating point of its own to map; sweep maps belt-rig and spring-slider models",
+                opts.model.display()
+            )))
+        }
+    }
+    .map_err(in_file)?;
+    report::sweep::write(folder, &map, &opts.model)
+}

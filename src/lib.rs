@@ -23,5 +23,6 @@ pub mod signal;
 pub mod sim;
 pub mod solver;
 pub mod stats;
+pub mod sweep;
 
 pub use error::{Error, InputError, Result, SimError};

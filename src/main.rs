@@ -1,7 +1,7 @@
 //! The `frictionid` command line: parse arguments, call the library, print, exit.
 
 use clap::{Parser, Subcommand};
-use frictionid::commands::{self, IdentifyOptions, SimulateOptions, ValidateOptions};
+use frictionid::commands::{self, IdentifyOptions, SimulateOptions, SweepOptions, ValidateOptions};
 use std::io::IsTerminal;
 use std::process::ExitCode;
 
@@ -47,6 +47,16 @@ enum Command {
     #[command(after_help = "Example:
   frictionid validate reports/si/model.toml new_run.csv --rig fixtures/models/si_rig.toml -o reports/new_run")]
     Validate(ValidateOptions),
+    /// Map where a model stick-slips, oscillates or slides steadily over one or two of
+    /// its constants: each point run to its attractor, up and down the grid, beside the
+    /// linear stability of steady sliding.
+    #[command(after_help = "Examples:
+  frictionid sweep fixtures/models/si_damped.toml --vary v_b=0.05:1.0:60 -o reports/sweep_si
+  frictionid sweep fixtures/models/si_damped.toml --vary v_b=0.1:1.0:30 --vary c2=2:14:13 -o map
+  frictionid sweep reports/slider/k168_v1100/model.toml --vary V=1e-4:5e-3:40 -o slider_map
+
+Exit codes: 0 done, 1 bad input or a failed run, 2 bad usage.")]
+    Sweep(SweepOptions),
 }
 
 fn main() -> ExitCode {
@@ -80,6 +90,19 @@ fn main() -> ExitCode {
         }
         Command::Validate(opts) => {
             with_spinner(&out, |p| commands::validate(&opts, p)).map(|w| out.print(&w))
+        }
+        Command::Sweep(opts) => {
+            let bar = if out.quiet { None } else { progress_bar() };
+            let r = commands::sweep(&opts, &|done, total| {
+                if let Some(b) = &bar {
+                    b.set_length(total as u64);
+                    b.set_position(done as u64);
+                }
+            });
+            if let Some(b) = bar {
+                b.finish_and_clear();
+            }
+            r.map(|w| out.print(&w))
         }
         Command::Identify(opts) => {
             with_spinner(&out, |p| commands::identify(&opts, p)).map(|w| out.print(&w))

@@ -6,50 +6,10 @@ use frictionid::model::slider::{Aging, KineticLaw, SliderEffects, SliderModel, S
 use frictionid::sim::slider::{simulate_slider, Levels, SliderRun};
 use frictionid::sim::Settings;
 
+mod slider_cycle;
+
 fn rig(k: f64, v: f64) -> SliderRig {
     SliderRig { m: 0.0307, k, v_drive: v, normal: None }
-}
-
-/// The closed-form cycle with a linear weakening law `mu_k - gamma v`: in slip the
-/// extension `e = V t - x` obeys `m e'' - N gamma e' + k e = N (mu_k - gamma V)`, an
-/// oscillator with negative damping about `e* = N (mu_k - gamma V) / k`; from the
-/// breakaway (`e = N mu_s / k`, `e' = V`) the slip ends when `x' = 0`, that is `e' = V`
-/// again; then the force climbs back at k V / N.
-fn closed_form(r: &SliderRig, mu_k: f64, gamma: f64, mu_s: f64) -> (f64, f64, f64) {
-    let n = r.n();
-    let alpha = n * gamma / (2.0 * r.m);
-    let wd = (r.k / r.m - alpha * alpha).sqrt();
-    let e_star = n * (mu_k - gamma * r.v_drive) / r.k;
-    let a = n * mu_s / r.k - e_star;
-    let b = (r.v_drive - alpha * a) / wd;
-    let de = |t: f64| {
-        let (s, c) = (wd * t).sin_cos();
-        (alpha * t).exp() * ((alpha * a + wd * b) * c + (alpha * b - wd * a) * s)
-    };
-    let e = |t: f64| {
-        let (s, c) = (wd * t).sin_cos();
-        (alpha * t).exp() * (a * c + b * s) + e_star
-    };
-    // The first root of e'(t) = V after t = 0: bracket on a fine grid, then bisection.
-    let g = |t: f64| de(t) - r.v_drive;
-    let h = 1e-4 / wd;
-    let mut t0 = h;
-    while g(t0) * g(t0 + h) > 0.0 {
-        t0 += h;
-    }
-    let (mut lo, mut hi) = (t0, t0 + h);
-    for _ in 0..200 {
-        let mid = 0.5 * (lo + hi);
-        if g(lo) * g(mid) <= 0.0 {
-            hi = mid;
-        } else {
-            lo = mid;
-        }
-    }
-    let t_slip = 0.5 * (lo + hi);
-    let f_arrest = r.k * e(t_slip) / n;
-    let t_stick = (mu_s - f_arrest) / r.loading_rate();
-    (t_slip, f_arrest, t_stick)
 }
 
 #[test]
@@ -65,7 +25,8 @@ fn the_stick_slip_cycle_matches_its_closed_form() {
             kinetic_correlation: 0.0,
             effects: SliderEffects::default(),
         };
-        let (t_slip, f_arrest, t_stick) = closed_form(&r, mu_k, gamma, mu_s);
+        let slider_cycle::Cycle { t_slip, f_arrest, t_stick, .. } =
+            slider_cycle::closed_form(&r, mu_k, gamma, mu_s);
         let period = t_slip + t_stick;
         let run = SliderRun {
             t0: 0.0,

@@ -60,7 +60,8 @@ fn temp_name(path: &Path) -> PathBuf {
 /// Names a report folder holds; an existing `--out` with anything else in it is not an
 /// earlier report and is not replaced.
 fn is_report_file(name: &str) -> bool {
-    matches!(name, "model.toml" | "model_base.toml" | "summary.json" | "report.md") || name.ends_with(".png")
+    matches!(name, "model.toml" | "model_base.toml" | "summary.json" | "report.md" | "sweep.csv")
+        || name.ends_with(".png")
 }
 
 /// A report folder written as one unit: its files go into a fresh staging folder beside

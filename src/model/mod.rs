@@ -479,3 +479,53 @@ pub struct ModelFile {
     pub stderr: BTreeMap<String, f64>,
     pub simulation: SimulationSpec,
 }
+
+/// `model` with its constant `name` set to `value`: a name as in model files (`k1`,
+/// `mu0`, `Ts_p`, `tau`), or a dotted tail of its path (`dwell_time.tau`) where the
+/// name alone occurs twice. Only the constants the model has are found (an effect that
+/// is off has none).
+pub fn with_constant<T: Serialize + serde::de::DeserializeOwned>(
+    model: &T,
+    name: &str,
+    value: f64,
+) -> Result<T, String> {
+    fn leaves(v: &serde_json::Value, path: &mut Vec<String>, out: &mut Vec<Vec<String>>) {
+        match v {
+            serde_json::Value::Object(m) => {
+                for (k, c) in m {
+                    path.push(k.clone());
+                    leaves(c, path, out);
+                    path.pop();
+                }
+            }
+            serde_json::Value::Number(_) => out.push(path.clone()),
+            _ => {}
+        }
+    }
+    if !value.is_finite() {
+        return Err(format!("{name} = {value} is not a number"));
+    }
+    let mut tree = serde_json::to_value(model).map_err(|e| e.to_string())?;
+    let mut all = Vec::new();
+    leaves(&tree, &mut Vec::new(), &mut all);
+    let want: Vec<&str> = name.split('.').collect();
+    let found: Vec<&Vec<String>> =
+        all.iter().filter(|p| p.ends_with(&want.iter().map(|s| s.to_string()).collect::<Vec<_>>())).collect();
+    let path = match found.as_slice() {
+        [one] => (*one).clone(),
+        [] => {
+            let names: Vec<String> = all.iter().map(|p| p.last().cloned().unwrap_or_default()).collect();
+            return Err(format!("the model has no constant `{name}` (it has: {})", names.join(", ")));
+        }
+        many => {
+            let names: Vec<String> = many.iter().map(|p| p.join(".")).collect();
+            return Err(format!("`{name}` is ambiguous: say which ({})", names.join(", ")));
+        }
+    };
+    let mut at = &mut tree;
+    for k in &path {
+        at = at.get_mut(k).expect("a path just found");
+    }
+    *at = serde_json::json!(value);
+    serde_json::from_value(tree).map_err(|e| format!("{name} = {value}: {e}"))
+}

@@ -25,6 +25,7 @@ fn register_font() {
 pub mod driven;
 pub mod identify;
 pub mod slider;
+pub mod sweep;
 pub mod validate;
 
 /// A report folder being written: staged whole beside its target and put in place by

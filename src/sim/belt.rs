@@ -43,7 +43,7 @@ impl Phase {
             Phase::SlipNeg => -1,
         }
     }
-    fn sign(self) -> f64 {
+    pub fn sign(self) -> f64 {
         self.code() as f64
     }
 }
@@ -375,10 +375,18 @@ impl BeltSystem {
             // T~ starts at the static value it broke away from.
             x[TM] = self.static_value(phase.sign(), x, since);
         }
+        self.slip_mode(phase, x, since)
+    }
+
+    /// The slip mode `phase` at `x` with the flags the state implies (lift-off, past
+    /// vmax_p), the state left as it is: a run continued on a changed rig keeps its
+    /// lagged friction.
+    pub fn slip_mode(&self, phase: Phase, x: &[f64; DIM], since: f64) -> Mode {
         let mut mode = Mode { phase, since, lifted: false, past_vmax: false, settled: false };
-        let u = phase.sign() * (x[V] - self.belt(x[T]).0);
+        let vb = self.belt(x[T]).0;
+        let u = phase.sign() * (x[V] - vb);
         mode.past_vmax = self.linear_branch(phase) && u > self.model.friction.t_plus.vmax_p;
-        mode.lifted = self.contact(&mode, x, self.belt(x[T]).0) <= 0.0;
+        mode.lifted = self.contact(&mode, x, vb) <= 0.0;
         mode
     }
 }

@@ -271,8 +271,34 @@ pub fn run<const N: usize, S: HybridSystem<N>, O: Observer<N, S::Mode>>(
     settings: &Settings,
     obs: &mut O,
 ) -> Result<Stats, SimError> {
+    resume(sys, x0, None, t_end, grid, settings, obs).map(|end| end.stats)
+}
+
+/// Where a run ended: the state and mode at its end time, to go on from exactly there.
+#[derive(Clone, Debug)]
+pub struct End<const N: usize, M> {
+    pub x: [f64; N],
+    pub mode: M,
+    pub stats: Stats,
+}
+
+/// [`run`] from `x0` in `mode` (the mode a run [`End`]ed in, so that a mode's memory,
+/// such as when a stick phase began, carries over), or in the system's initial mode
+/// when `None`; returns the end.
+pub fn resume<const N: usize, S: HybridSystem<N>, O: Observer<N, S::Mode>>(
+    sys: &S,
+    x0: [f64; N],
+    mode: Option<S::Mode>,
+    t_end: f64,
+    grid: Option<Grid>,
+    settings: &Settings,
+    obs: &mut O,
+) -> Result<End<N, S::Mode>, SimError> {
     let mut x = x0;
-    let mut mode = sys.initial_mode(&mut x);
+    let mut mode = match mode {
+        Some(m) => m,
+        None => sys.initial_mode(&mut x),
+    };
     let scales = sys.scales();
     let rtol = settings.rtol;
     let mut atol = [0.0; N];
@@ -403,7 +429,7 @@ pub fn run<const N: usize, S: HybridSystem<N>, O: Observer<N, S::Mode>>(
     if let Some(b) = &settings.budget {
         b.spend(stats.steps % BUDGET_BATCH);
     }
-    Ok(stats)
+    Ok(End { x, mode, stats })
 }
 
 /// Steps between two reports to the observer and the shared budget.
