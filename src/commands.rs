@@ -433,8 +433,10 @@ pub fn identify(
         rig,
         progress,
     )?;
+    progress("mapping the model's stability over belt speeds");
+    let maps = crate::pipeline::belt::stability(&id);
     progress("writing the report");
-    crate::report::identify::write(folder, &id)
+    crate::report::identify::write(folder, &id, &maps)
 }
 
 /// Options of `frictionid validate` (also its command-line arguments).

@@ -3,10 +3,11 @@
 //!
 //! The modules follow the data: [`model`] holds the friction models of docs/model.md,
 //! [`signal`] filters and differentiates, [`io`] reads and writes their files, [`sim`]
-//! runs them, [`solver`] and [`stats`] serve the fits and tests, [`identify`] fits them,
-//! [`diagnose`] traces what they miss, [`pipeline`] runs each command's stages in that
-//! order per rig kind, [`report`] draws what it returns, and [`commands`] wires these
-//! into what the command line offers. No module imports one later in that order.
+//! runs them, [`sweep`] maps where they stick-slip, [`solver`] and [`stats`] serve the
+//! fits and tests, [`identify`] fits them, [`diagnose`] traces what they miss,
+//! [`pipeline`] runs each command's stages in that order per rig kind, [`report`] draws
+//! what it returns, and [`commands`] wires these into what the command line offers. No
+//! module imports one later in that order.
 
 // `!(x > 0.0)` is how a range check also refuses NaN; keep it.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]

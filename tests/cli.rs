@@ -217,3 +217,58 @@ fn short_flags_verbose_stages_and_help_examples() {
     let o = bin().args(["simulate", "--preset", "paper", "-q", "-v"]).output().unwrap();
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn sweep_maps_a_model_and_refuses_what_it_cannot_map() {
+    let d = scratch("sweep");
+    let out = d.join("map");
+    let model = root().join("fixtures/models/si_damped.toml");
+    let o =
+        bin().arg("sweep").arg(&model).args(["--vary", "v_b=0.4:0.8:5", "-o"]).arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("steady sliding turns stable above v_b = 0.5634"), "{stdout}");
+    let r = rows(&out.join("sweep.csv"));
+    assert_eq!(r.len(), 1 + 2 * 5, "5 points up and down");
+    assert_eq!(&r[0][..3], ["v_b", "direction", "regime"]);
+    assert!(
+        r[1..].iter().any(|row| row[2] == "stick_slip")
+            && r[1..].iter().any(|row| row[2] == "steady_sliding")
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["boundaries"].as_array().unwrap().len(), 1);
+    assert_eq!(&std::fs::read(out.join("bifurcation.png")).unwrap()[1..4], b"PNG");
+    // Two constants make a regime map.
+    let o = bin()
+        .arg("sweep")
+        .arg(&model)
+        .args(["--vary", "v_b=0.4:0.8:3", "--vary", "c2=5:15:2", "--duration", "10", "-o"])
+        .arg(d.join("map2"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(d.join("map2/map.png").exists());
+    // Refusals: a constant the model lacks, an ambiguous or malformed grid, a driven mass.
+    let refused = |args: &[&str], model: &Path, code: i32, says: &str| {
+        let o = bin().arg("sweep").arg(model).args(args).arg("-o").arg(d.join("no")).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(code), "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+        assert!(!d.join("no").exists(), "nothing written");
+    };
+    refused(&["--vary", "k9=1:2:3"], &model, 1, "no constant `k9`");
+    refused(&["--vary", "g=1:2:3"], &model, 1, "no constant `g`");
+    refused(&["--vary", "v_b=0.1:0.2"], &model, 2, "NAME=LO:HI:N");
+    refused(&["--vary", "v_b=0.1:0.2:3", "--vary", "v_b=0.1:0.2:3"], &model, 1, "varied twice");
+    let effect = root().join("fixtures/models/effect_dwell_time.toml");
+    let ok = bin()
+        .arg("sweep")
+        .arg(&effect)
+        .args(["--vary", "dwell_time.tau=0.02:0.08:2", "--duration", "5", "-o"])
+        .arg(d.join("tau"))
+        .output()
+        .unwrap();
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    refused(&["--vary", "v_b=0.1:0.2:3"], &root().join("fixtures/models/driven_sine.toml"), 2, "driven-mass");
+}

@@ -19,8 +19,8 @@
 //! 0.5-2 and then each by 0.75-1.33*, every velocity constant by 0.5-2* (t1 < t2 kept);
 //! rate* 0.3-5 kHz; noise* 0.3-3 times the fixtures' (1e-5 m, 1e-4 rad); 5-60 s; start
 //! at rest or stuck at belt speed. Every second recording is a control (no effect); the
-//! others carry one effect of docs/model.md (effects) in turn, at 0.5-2* times the sweep's size
-//! (`examples/sweep.rs`: stribeck the drop Ts - Tc of a curved T+ (belt at v_b < 0),
+//! others carry one effect of docs/model.md (effects) in turn, at 0.5-2* times the detection run's size
+//! (`examples/detection.rs`: stribeck the drop Ts - Tc of a curved T+ (belt at v_b < 0),
 //! dwell_time g 0.3, frictional_memory tau 5 ms, fade d 0.2, belt_speed_ripple eps 0.05,
 //! pivot_friction Fp 0.1 N times the force scale), its other constants drawn too.
 //!

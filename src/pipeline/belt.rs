@@ -282,6 +282,34 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
     })
 }
 
+/// The longest run of a point of identify's stability map [s].
+const MAP_DURATION: f64 = 30.0;
+
+/// The exported model's stability map over belt speeds around the recordings': for each
+/// belt direction recorded, from a quarter to two and a half times the fastest recorded
+/// |v_b|, 24 points, each run at most [`MAP_DURATION`].
+pub fn stability(id: &Identified) -> Vec<crate::sweep::Map> {
+    use crate::sweep::{self, belt::BeltPoint, Axis, Settle};
+    let Model::Belt(model) = &id.exported().model else { return Vec::new() };
+    let fastest =
+        |sign: f64| id.signals.iter().map(|s| s.v_b * sign).filter(|v| *v > 0.0).fold(0.0, f64::max);
+    [1.0, -1.0]
+        .into_iter()
+        .filter(|&sign| fastest(sign) > 0.0)
+        .filter_map(|sign| {
+            let v = fastest(sign) * sign;
+            let axis = Axis {
+                name: "v_b".into(),
+                values: (0..24).map(|i| v * (0.25 + 2.25 * i as f64 / 23.0)).collect(),
+            };
+            // A fitted model gone stiff is cut short, not integrated slowly.
+            let settings = identify::bounded(&sim_settings(), &model.rig, MAP_DURATION, 3000.0);
+            let rig = BeltPoint { model: model.clone(), v_b: v, initial: Default::default(), settings };
+            sweep::sweep(&rig, &[axis], &Settle { t_max: MAP_DURATION, tol: 1e-4 }, &|_, _| {}).ok()
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -229,7 +229,8 @@ fn summary(id: &Identified, base: &Measures, augmented: Option<&Measures>) -> se
 }
 
 /// Write the report into `folder` and put it in place.
-pub fn write(mut folder: super::Folder, id: &Identified) -> Result<Written> {
+/// `maps`: the exported model's stability maps over belt speeds (one a belt direction).
+pub fn write(mut folder: super::Folder, id: &Identified, maps: &[crate::sweep::Map]) -> Result<Written> {
     let header = format!(
         "# Identified by frictionid from {} ({} stage).\n",
         id.signals.iter().map(|s| s.file.as_str()).collect::<Vec<_>>().join(", "),
@@ -253,7 +254,8 @@ pub fn write(mut folder: super::Folder, id: &Identified) -> Result<Written> {
         .as_ref()
         .and_then(|d| d.augmented.as_ref())
         .map(|a| measures(&id.signals, &a.model, &id.augmented_validations));
-    let summary = summary(id, &base, augmented.as_ref());
+    let mut summary = summary(id, &base, augmented.as_ref());
+    summary["stability"] = json!(maps);
     folder.put("summary.json", serde_json::to_string_pretty(&summary).expect("json").as_bytes())?;
     let out = folder.dir().to_path_buf();
     folder.add(friction_figure(&out, id)?);
@@ -262,13 +264,29 @@ pub fn write(mut folder: super::Folder, id: &Identified) -> Result<Written> {
         folder.add(time_figure(&out, s, v)?);
         folder.add(phase_figure(&out, s, v)?);
     }
-    folder.put("report.md", markdown(id, &summary).as_bytes())?;
-    Ok(Written {
-        files: folder.commit()?,
-        summary,
-        lines: terminal(id, &base, augmented.as_ref()),
-        warnings: id.warnings.clone(),
-    })
+    let mut md = markdown(id, &summary);
+    let mut lines = terminal(id, &base, augmented.as_ref());
+    if !maps.is_empty() {
+        let _ = writeln!(
+            md,
+            "\n## Stability over belt speeds\n\nThe exported model over belt speeds from a quarter to two and a half times the recorded one, each point run to its attractor up and down the grid (`frictionid sweep`; the points are in `summary.json`, `stability`).\n"
+        );
+    }
+    for map in maps {
+        let name = if map.axes[0].values[0] > 0.0 { "stability_pos.png" } else { "stability_neg.png" };
+        let path = out.join(name);
+        super::sweep::draw_map(&path, map, "the exported model")?;
+        folder.add(path);
+        for l in super::sweep::lines(map) {
+            let _ = writeln!(md, "- {}", l.trim());
+            if l.starts_with("steady sliding") {
+                lines.push(l);
+            }
+        }
+        let _ = writeln!(md, "\n![stability map]({name})\n");
+    }
+    folder.put("report.md", md.as_bytes())?;
+    Ok(Written { files: folder.commit()?, summary, lines, warnings: id.warnings.clone() })
 }
 
 fn markdown(id: &Identified, summary: &serde_json::Value) -> String {

@@ -35,17 +35,20 @@ pub fn write(mut folder: Folder, map: &Map, model: &Path) -> Result<Written> {
     folder.put("summary.json", serde_json::to_string_pretty(&summary).expect("json").as_bytes())?;
     let figure = if map.axes.len() == 1 { "bifurcation.png" } else { "map.png" };
     let path = folder.dir().join(figure);
-    draw(&path, |root| {
-        if map.axes.len() == 1 {
-            bifurcation(root, map, &name)
-        } else {
-            regime_map(root, map, &name)
-        }
-    })?;
+    draw_map(&path, map, &name)?;
     folder.add(path);
-    let lines = terminal(map);
+    let lines = lines(map);
     folder.put("report.md", markdown(map, &name, figure, &lines).as_bytes())?;
     Ok(Written { files: folder.commit()?, summary, lines, warnings: Vec::new() })
+}
+
+/// The map's figure at `path`: the bifurcation diagram of one constant, the regime
+/// map of two; `title` names what is mapped.
+pub fn draw_map(path: &Path, map: &Map, title: &str) -> Result<()> {
+    draw(
+        path,
+        |root| if map.axes.len() == 1 { bifurcation(root, map, title) } else { regime_map(root, map, title) },
+    )
 }
 
 /// The linear result at a point's values.
@@ -117,7 +120,8 @@ fn hysteresis(map: &Map) -> Vec<(Vec<f64>, &'static str, &'static str)> {
         .collect()
 }
 
-fn terminal(map: &Map) -> Vec<String> {
+/// The map in words, for a terminal or a report.
+pub fn lines(map: &Map) -> Vec<String> {
     let mut lines = Vec::new();
     let axes: Vec<String> = map
         .axes
@@ -306,6 +310,9 @@ fn bifurcation(
             .draw()
             .map_err(e)?;
         boundary_lines(&mut chart, map, yr)?;
+        if i == 0 {
+            sliding_line(&mut chart, &growth, true)?;
+        }
         for p in &map.points {
             let Some(y) = get(p) else { continue };
             let c = color(p.attractor.map(|a| a.regime));
@@ -339,32 +346,39 @@ fn bifurcation(
         .draw_series([PathElement::new(vec![(xr.0, 0.0), (xr.1, 0.0)], BLACK.stroke_width(1))])
         .map_err(e)?;
     boundary_lines(&mut chart, map, gr)?;
-    // Solid where sliding is stable (negative growth), dashed where it is not.
+    sliding_line(&mut chart, &growth, false)?;
+    Ok(())
+}
+
+type Chart<'a, 'b> = ChartContext<
+    'a,
+    BitMapBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// Steady sliding along the axis, solid green where it is linearly stable, dashed red
+/// where not: at its growth rates (`at_zero` false) or at amplitude zero.
+fn sliding_line(chart: &mut Chart, growth: &[(f64, f64)], at_zero: bool) -> std::result::Result<(), String> {
+    let e = |e: DrawingAreaErrorKind<_>| e.to_string();
+    let y = |g: f64| if at_zero { 0.0 } else { g };
     for w in growth.windows(2) {
-        let stable = w[0].1 < 0.0 && w[1].1 < 0.0;
-        let c = if stable { SLIDING } else { STICK_SLIP };
-        if stable {
-            chart.draw_series([PathElement::new(vec![w[0], w[1]], c.stroke_width(2))]).map_err(e)?;
+        let (p, q) = ((w[0].0, y(w[0].1)), (w[1].0, y(w[1].1)));
+        if w[0].1 < 0.0 && w[1].1 < 0.0 {
+            chart.draw_series([PathElement::new(vec![p, q], SLIDING.stroke_width(2))]).map_err(e)?;
         } else {
-            let n = 4;
-            let seg = |k: f64| (w[0].0 + (w[1].0 - w[0].0) * k, w[0].1 + (w[1].1 - w[0].1) * k);
-            for i in 0..n {
-                let (a, b) = (i as f64 / n as f64, (i as f64 + 0.5) / n as f64);
-                chart.draw_series([PathElement::new(vec![seg(a), seg(b)], c.stroke_width(2))]).map_err(e)?;
+            let seg = |k: f64| (p.0 + (q.0 - p.0) * k, p.1 + (q.1 - p.1) * k);
+            for i in 0..4 {
+                let (a, b) = (i as f64 / 4.0, (i as f64 + 0.5) / 4.0);
+                chart
+                    .draw_series([PathElement::new(vec![seg(a), seg(b)], STICK_SLIP.stroke_width(2))])
+                    .map_err(e)?;
             }
         }
     }
     Ok(())
 }
 
-fn boundary_lines(
-    chart: &mut ChartContext<
-        BitMapBackend,
-        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
-    >,
-    map: &Map,
-    yr: (f64, f64),
-) -> std::result::Result<(), String> {
+fn boundary_lines(chart: &mut Chart, map: &Map, yr: (f64, f64)) -> std::result::Result<(), String> {
     for b in &map.boundaries {
         chart
             .draw_series([PathElement::new(vec![(b.at, yr.0), (b.at, yr.1)], BLUE.stroke_width(1))])
@@ -408,8 +422,19 @@ fn legend(area: &DrawingArea<BitMapBackend, Shift>, sweeps: bool) -> std::result
     let y = y + 15;
     area.draw(&PathElement::new(vec![(x0, y + 5), (x0 + 10, y + 5)], BLUE.stroke_width(1)))
         .map_err(|e| e.to_string())?;
-    area.draw(&Text::new("sliding's stability changes", (x0 + 14, y - 1), style))
+    area.draw(&Text::new("sliding's stability changes", (x0 + 14, y - 1), style.clone()))
         .map_err(|e| e.to_string())?;
+    for (c, dashed, label) in
+        [(SLIDING, false, "sliding stable (linear)"), (STICK_SLIP, true, "sliding unstable")]
+    {
+        let y = y + if dashed { 30 } else { 15 };
+        let pieces: Vec<(i32, i32)> = if dashed { vec![(0, 3), (6, 10)] } else { vec![(0, 10)] };
+        for (a, b) in pieces {
+            area.draw(&PathElement::new(vec![(x0 + a, y + 5), (x0 + b, y + 5)], c.stroke_width(2)))
+                .map_err(|e| e.to_string())?;
+        }
+        area.draw(&Text::new(label, (x0 + 14, y - 1), style.clone())).map_err(|e| e.to_string())?;
+    }
     Ok(())
 }
 

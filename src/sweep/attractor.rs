@@ -345,12 +345,16 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_hermite_extremum_of_a_sine_is_exact_to_fourth_order() {
-        // q = sin t around its maximum at pi/2, 20 samples a period.
-        let h = 2.0 * std::f64::consts::PI / 20.0;
-        let t0 = 1.5;
-        let (t, q) = hermite_extremum(t0, t0 + h, t0.sin(), (t0 + h).sin(), t0.cos(), (t0 + h).cos());
-        assert!((t - std::f64::consts::FRAC_PI_2).abs() < 1e-4, "t {t}");
-        assert!((q - 1.0).abs() < 1e-5, "q {q}");
+    fn the_hermite_extremum_of_a_sine_converges_at_third_and_fourth_order() {
+        // q = sin t, its maximum at pi/2 three tenths into the sample interval.
+        let err = |per_period: f64| {
+            let h = 2.0 * std::f64::consts::PI / per_period;
+            let t0 = std::f64::consts::FRAC_PI_2 - 0.3 * h;
+            let (t, q) = hermite_extremum(t0, t0 + h, t0.sin(), (t0 + h).sin(), t0.cos(), (t0 + h).cos());
+            ((t - std::f64::consts::FRAC_PI_2).abs(), (q - 1.0).abs())
+        };
+        let ((t20, q20), (t40, q40), (t100, q100)) = (err(20.0), err(40.0), err(100.0));
+        assert!(t20 / t40 > 7.0 && q20 / q40 > 14.0, "orders: t {} q {}", t20 / t40, q20 / q40);
+        assert!(t100 < 3e-6 && q100 < 5e-8, "at 100 a period: t {t100:e}, q {q100:e}");
     }
 }

@@ -9,7 +9,7 @@ use crate::sim::belt::{self as bs, BeltSystem, Mode, Phase};
 use crate::sim::Settings;
 
 /// Samples per period of the rig's fastest mode: the Hermite extrema of the cycles are
-/// then exact to about 1e-8 of the amplitude.
+/// then exact to a few 1e-8 of the amplitude (the interpolant errs by h^4 / 384 q'''').
 const SAMPLES_PER_PERIOD: f64 = 100.0;
 
 /// A belt rig at one operating point.

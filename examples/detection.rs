@@ -1,10 +1,10 @@
-//! Detection sweep: how often the diagnosis names the right effect against the
+//! Detection run: how often the diagnosis names the right effect against the
 //! effect's size, at the fixtures' noise, and how often it names one on recordings
 //! without any (the false-alarm rate).
 //!
 //! ```sh
-//! cargo build --release --example sweep
-//! RAYON_NUM_THREADS=1 nice -n 10 target/release/examples/sweep --reps 10 --budget-min 42 --out reports/sweep.md
+//! cargo build --release --example detection
+//! RAYON_NUM_THREADS=1 nice -n 10 target/release/examples/detection --reps 10 --budget-min 42 --out reports/detection.md
 //! ```
 //!
 //! Each recording is made as `fixtures/make.sh` makes the effect fixtures (the model of
@@ -43,7 +43,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// One cell of the sweep: an effect (or none) at one size.
+/// One cell of the detection run: an effect (or none) at one size.
 struct Cell {
     effect: Option<&'static str>,
     size: f64,
@@ -128,7 +128,7 @@ fn main() {
         .next()
         .expect("text")
         .to_string();
-    let dir = std::env::temp_dir().join(format!("frictionid-sweep-{}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!("frictionid-detection-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let kept = |effect: Option<&str>, size: f64, seed: u64, rec: &Path, rig: &Path| {
         if keep.is_empty() {
