@@ -102,6 +102,8 @@ pub struct Validation {
     /// (the model cannot run from that state: a finding, not a crash).
     pub horizons: usize,
     pub failed: usize,
+    /// Why the first run that failed stopped (the time and the state there).
+    pub failure: Option<String>,
     #[serde(skip)]
     pub long: BeltTrajectory,
     /// The short-horizon predictions, as (first sample, x, v) per cycle.
@@ -138,14 +140,16 @@ pub fn validate(model: &BeltModel, sig: &Signals, settings: &Settings) -> Valida
         initial,
     };
     let mut failed = 0;
+    let mut failure: Option<String> = None;
     let long = sim::simulate_belt(
         model,
         &run,
         &super::bounded(settings, &model.rig, run.duration, VALIDATION_STEPS),
         |_| {},
     )
-    .unwrap_or_else(|_| {
+    .unwrap_or_else(|e| {
         failed += 1;
+        failure = Some(format!("the long run: {e}"));
         BeltTrajectory::default()
     });
     let (mut lx, mut lv) = (Score::default(), Score::default());
@@ -167,14 +171,18 @@ pub fn validate(model: &BeltModel, sig: &Signals, settings: &Settings) -> Valida
             rate: Some(rate),
             initial: init,
         };
-        let Ok(tr) = sim::simulate_belt(
+        let tr = match sim::simulate_belt(
             model,
             &run,
             &super::bounded(settings, &model.rig, run.duration, VALIDATION_STEPS),
             |_| {},
-        ) else {
-            failed += 1;
-            continue;
+        ) {
+            Ok(tr) => tr,
+            Err(e) => {
+                failed += 1;
+                failure.get_or_insert_with(|| format!("the cycle from t = {:.4} s: {e}", sig.t[s0]));
+                continue;
+            }
         };
         for (k, i) in (s0..s1).enumerate().take(tr.x.len()) {
             sx.add(sig.x_meas[i], tr.x[k]);
@@ -196,6 +204,7 @@ pub fn validate(model: &BeltModel, sig: &Signals, settings: &Settings) -> Valida
         simulated,
         horizons: short.len(),
         failed,
+        failure,
         long,
         short,
     }

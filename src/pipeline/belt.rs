@@ -186,8 +186,10 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
         }
         if v.failed > 0 {
             warnings.push(format!(
-                "{}: the simulator could not finish {} validation run(s) with this model",
-                v.recording, v.failed
+                "{}: the simulator could not finish {} validation run(s) with this model (first: {})",
+                v.recording,
+                v.failed,
+                v.failure.as_deref().unwrap_or("no reason given")
             ));
         }
     }

@@ -475,7 +475,7 @@ fn first_crossing<const N: usize, S: HybridSystem<N>>(
             return Some((k, 0.0));
         }
         let found = if (g0 > 0.0 && g1 <= 0.0) || (g0.abs() <= tol && g1 < -tol) {
-            first_root(&g_at, tol)
+            first_root(&g_at, tol, sys.event_rate(mode, k, &s.y0, &s.f0) > 0.0)
         } else if sys.event_rate(mode, k, &s.y0, &s.f0) < 0.0 && sys.event_rate(mode, k, &s.y1, &s.f1) > 0.0 {
             let (tm, gm) = minimise(&g_at, 0.0, 1.0);
             (gm < -tol).then(|| if g0 > 0.0 { illinois(&g_at, 0.0, g0, tm, gm) } else { 0.0 })
@@ -493,7 +493,12 @@ fn first_crossing<const N: usize, S: HybridSystem<N>>(
 
 /// The first crossing of a step known to hold one, searched on samples of the dense
 /// output and, between them, around sampled minima.
-fn first_root(g_at: &impl Fn(f64) -> f64, tol: f64) -> Option<f64> {
+///
+/// `rising`: `g` grows at the start. A step that starts on the surface and ends on the
+/// wrong side then went inside first (an excursion shorter than a quarter of the step,
+/// as after a kink's breakpoint, whose steps are not shortened): the crossing is the
+/// one after the excursion's peak, not the start.
+fn first_root(g_at: &impl Fn(f64) -> f64, tol: f64, rising: bool) -> Option<f64> {
     let g: Vec<f64> = (0..=SAMPLES).map(|j| g_at(j as f64 / SAMPLES as f64)).collect();
     let theta_of = |j: usize| j as f64 / SAMPLES as f64;
     // Still on the surface the step started on (|g| within tolerance so far)?
@@ -504,6 +509,12 @@ fn first_root(g_at: &impl Fn(f64) -> f64, tol: f64) -> Option<f64> {
             return Some(illinois(g_at, ta, ga, theta_of(j), gb));
         }
         if on_surface && gb < -tol {
+            if rising {
+                let (tm, neg_peak) = minimise(&|th: f64| -g_at(th), ta, theta_of(j));
+                if -neg_peak > tol {
+                    return Some(illinois(g_at, tm, -neg_peak, theta_of(j), gb));
+                }
+            }
             // Left the surface to the wrong side: the switching is where it left.
             return Some(ta);
         }
@@ -721,6 +732,69 @@ mod tests {
         assert!(e.message.contains("Zeno point"), "{e}");
         assert!((e.t - 1e-3).abs() < 1e-9, "{e}");
         assert!(e.state.contains("x = "), "{e}");
+    }
+
+    /// A breakpoint's surface y = 0 reached at t = 1 by y = 0.0025 - (t - 1.05)^2, which
+    /// crosses back at t = 1.1, landed a rounding error short: the step after the
+    /// breakpoint is as long as the steps before (the right-hand side is linear in t, so
+    /// they grow long), longer than the excursion. The way back is found at t = 1.1; taken
+    /// as a leave at t = 1, the piece toggled at that instant until the run stopped as a
+    /// Zeno point (as a fitted belt model did at its vmax_p kink).
+    #[test]
+    fn an_excursion_shorter_than_the_step_after_a_breakpoint_is_kept() {
+        struct Hump(std::cell::RefCell<Vec<f64>>);
+        impl HybridSystem<2> for Hump {
+            type Mode = bool;
+            fn rhs(&self, _: &bool, x: &[f64; 2], dx: &mut [f64; 2]) {
+                *dx = [1.0, -2.0 * (x[0] - 1.05)];
+            }
+            fn n_events(&self, _: &bool) -> usize {
+                1
+            }
+            fn is_breakpoint(&self, _: &bool, _: usize) -> bool {
+                true
+            }
+            /// Positive while the mode holds: `above` while y > 0.
+            fn event(&self, above: &bool, _: usize, x: &[f64; 2]) -> f64 {
+                if *above {
+                    x[1]
+                } else {
+                    -x[1]
+                }
+            }
+            fn event_rate(&self, above: &bool, _: usize, _: &[f64; 2], dx: &[f64; 2]) -> f64 {
+                if *above {
+                    dx[1]
+                } else {
+                    -dx[1]
+                }
+            }
+            fn event_tol(&self, _: &bool, _: usize) -> f64 {
+                1e-12
+            }
+            fn switch(&self, above: &bool, _: usize, x: &mut [f64; 2], _: u32) -> bool {
+                self.0.borrow_mut().push(x[0]);
+                // Landed a rounding error short of the surface, as a real landing can.
+                x[1] = if *above { 1e-16 } else { -1e-16 };
+                !*above
+            }
+            fn initial_mode(&self, _: &mut [f64; 2]) -> bool {
+                false
+            }
+            fn scales(&self) -> [f64; 2] {
+                [1.0, 1.0]
+            }
+            fn describe(&self, above: &bool, x: &[f64; 2]) -> String {
+                format!("above {above}, y = {:e}", x[1])
+            }
+        }
+        let sys = Hump(std::cell::RefCell::new(Vec::new()));
+        let stats =
+            run(&sys, [0.0, 0.0025 - 1.05 * 1.05], 2.0, None, &Settings::new(), &mut Nothing).unwrap();
+        let at = sys.0.borrow().clone();
+        assert_eq!(at.len(), 2, "breakpoints at {at:?}");
+        assert!((at[0] - 1.0).abs() < 1e-9 && (at[1] - 1.1).abs() < 1e-9, "breakpoints at {at:?}");
+        assert_eq!(stats.chatter, 0);
     }
 
     /// Clones of one `Settings` share its budget: the second run stops when the two
