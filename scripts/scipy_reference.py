@@ -3,7 +3,7 @@
 
 This script is the oracle for the Rust simulator's switching-time tests and the
 baseline for its benchmark. It shares no code with the crate: it re-implements
-the non-smooth stick-slip model of /work/shared/docs/model.md section 1 from the
+the non-smooth stick-slip model of /work/shared/docs/MODEL.md section 1 from the
 equations alone, with ``scipy.integrate.solve_ivp`` (DOP853) and terminal
 events, restarting the integration in the new mode at every event.
 

@@ -1,7 +1,7 @@
 //! frictionid: identify friction models from stick-slip recordings of brake-like rigs,
 //! simulate them exactly, and show where model and measurement disagree.
 //!
-//! The modules follow the data: [`model`] holds the friction models of docs/model.md,
+//! The modules follow the data: [`model`] holds the friction models of docs/MODEL.md,
 //! [`signal`] filters and differentiates, [`io`] reads and writes their files, [`sim`]
 //! runs them, [`sweep`] maps where they stick-slip, [`solver`] and [`stats`] serve the
 //! fits and tests, [`identify`] fits them, [`diagnose`] traces what they miss,

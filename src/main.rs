@@ -1,6 +1,6 @@
 //! The `frictionid` command line: parse arguments, call the library, print, exit.
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 use frictionid::commands::{self, IdentifyOptions, SimulateOptions, SweepOptions, ValidateOptions};
 use std::io::IsTerminal;
 use std::process::ExitCode;
@@ -57,6 +57,15 @@ enum Command {
 
 Exit codes: 0 done, 1 bad input or a failed run, 2 bad usage.")]
     Sweep(SweepOptions),
+    /// Print a shell's completion script for frictionid.
+    #[command(after_help = "Examples:
+  frictionid completions bash > ~/.local/share/bash-completion/completions/frictionid
+  frictionid completions zsh > ~/.zfunc/_frictionid
+  frictionid completions fish > ~/.config/fish/completions/frictionid.fish")]
+    Completions {
+        /// bash, zsh, fish, elvish or powershell.
+        shell: clap_complete::Shell,
+    },
 }
 
 fn main() -> ExitCode {
@@ -90,6 +99,10 @@ fn main() -> ExitCode {
         }
         Command::Validate(opts) => {
             with_spinner(&out, |p| commands::validate(&opts, p)).map(|w| out.print(&w))
+        }
+        Command::Completions { shell } => {
+            clap_complete::generate(shell, &mut Cli::command(), "frictionid", &mut std::io::stdout());
+            Ok(())
         }
         Command::Sweep(opts) => {
             let bar = if out.quiet { None } else { progress_bar() };

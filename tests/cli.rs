@@ -272,3 +272,17 @@ fn sweep_maps_a_model_and_refuses_what_it_cannot_map() {
     assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
     refused(&["--vary", "v_b=0.1:0.2:3"], &root().join("fixtures/models/driven_sine.toml"), 2, "driven-mass");
 }
+
+#[test]
+fn completions_name_every_command() {
+    for shell in ["bash", "zsh", "fish"] {
+        let o = bin().args(["completions", shell]).output().unwrap();
+        assert!(o.status.success(), "{shell}: {}", String::from_utf8_lossy(&o.stderr));
+        let script = String::from_utf8_lossy(&o.stdout);
+        for word in ["frictionid", "identify", "simulate", "validate", "sweep", "vary"] {
+            assert!(script.contains(word), "{shell}: no `{word}` in the script");
+        }
+    }
+    let o = bin().args(["completions", "tcsh"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+}

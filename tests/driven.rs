@@ -1,4 +1,4 @@
-//! The driven-mass rig (docs/model.md, the driven-mass rig): identify on the real EMPS recording
+//! The driven-mass rig (docs/MODEL.md, the driven-mass rig): identify on the real EMPS recording
 //! (fixtures/emps/, the benchmark's estimation data) against the published values and
 //! against SciPy, and on closed-loop recordings simulated from known models (the EMPS
 //! controller driven by the EMPS reference), where each effect must be found and the

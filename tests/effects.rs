@@ -1,4 +1,4 @@
-//! Each effect of docs/model.md (effects) switched on in the simulator, checked against its own
+//! Each effect of docs/MODEL.md (effects) switched on in the simulator, checked against its own
 //! definition from the simulated output alone (not from the simulator's internals),
 //! and the energy balance checked through it.
 

@@ -5,7 +5,7 @@
 //! cargo run --release --example zoo -- --n 200 --seed 1 --out reports/zoo.md
 //! ```
 //!
-//! Each recording is drawn from the ranges below, simulated with the model of docs/model.md,
+//! Each recording is drawn from the ranges below, simulated with the model of docs/MODEL.md,
 //! given Gaussian sensor noise on x and phi and written as `t,x,phi` with a rig file that
 //! holds the rig's constants and the belt speed (nothing of the friction or the effect).
 //! A draw whose motion does not stick-slip to its end (at least five stick phases, stick
@@ -15,11 +15,11 @@
 //! Ranges (log-uniform where marked *): m* 0.1-5 kg; k1* 50-5000 N/m; k2/k1 0.3-1.5;
 //! k3/k2 0.3-2; M/m 0.1-1 (M = J/r^2, r = 0.05 m); damping ratios of both bodies 0-5 %
 //! (c1 = 2 zeta1 sqrt(k2 m), c2 = 2 zeta2 sqrt(k3 M)); mu0 0.2-1.5; |v_b|* 0.03-0.3 m/s,
-//! either sign; the branches of docs/model.md (the belt rig) with every force level scaled by one factor*
+//! either sign; the branches of docs/MODEL.md (the belt rig) with every force level scaled by one factor*
 //! 0.5-2 and then each by 0.75-1.33*, every velocity constant by 0.5-2* (t1 < t2 kept);
 //! rate* 0.3-5 kHz; noise* 0.3-3 times the fixtures' (1e-5 m, 1e-4 rad); 5-60 s; start
 //! at rest or stuck at belt speed. Every second recording is a control (no effect); the
-//! others carry one effect of docs/model.md (effects) in turn, at 0.5-2* times the detection run's size
+//! others carry one effect of docs/MODEL.md (effects) in turn, at 0.5-2* times the detection run's size
 //! (`examples/detection.rs`: stribeck the drop Ts - Tc of a curved T+ (belt at v_b < 0),
 //! dwell_time g 0.3, frictional_memory tau 5 ms, fade d 0.2, belt_speed_ripple eps 0.05,
 //! pivot_friction Fp 0.1 N times the force scale), its other constants drawn too.

@@ -1,4 +1,4 @@
-//! The effects of the driven-mass rig (docs/model.md, the driven-mass rig: `asymmetry` and `stribeck`) and the
+//! The effects of the driven-mass rig (docs/MODEL.md, the driven-mass rig: `asymmetry` and `stribeck`) and the
 //! diagnosis on its force residual, by the same rules as the belt rig's: a signature
 //! screened on the base model's residual ([`Z_SCREEN`]), a fit on the first two thirds
 //! of every recording, selection only when both the BIC ([`BIC_MARGIN`]) and the

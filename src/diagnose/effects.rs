@@ -1,4 +1,4 @@
-//! The effect library: each effect of docs/model.md (effects) is one value that knows its name, its
+//! The effect library: each effect of docs/MODEL.md (effects) is one value that knows its name, its
 //! parameters (how each is fitted, and a start read from the residuals), how it enters
 //! the model (and so the simulator), and the residual signature it predicts. A new
 //! effect is a new value in [`library`]; the diagnosis knows none of them by name.
@@ -31,7 +31,7 @@ impl Signature {
 }
 
 pub trait Effect: Sync + Send {
-    /// The name used in every file (docs/model.md, effects).
+    /// The name used in every file (docs/MODEL.md, effects).
     fn name(&self) -> &'static str;
     fn params(&self) -> &'static [Param];
     /// Base parameters the effect takes over (held fixed while it is fitted).

@@ -1,5 +1,5 @@
 //! Closing the loop: find the residual structure the identified model leaves, trace it to
-//! an effect of docs/model.md (effects), add that effect, and say "none" when there is none.
+//! an effect of docs/MODEL.md (effects), add that effect, and say "none" when there is none.
 //!
 //! 1. **Screening.** The base model's residuals ([`residuals`]) are tested for each
 //!    effect's signature ([`effects`]): a z-score from a regression on thinned samples

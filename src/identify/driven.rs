@@ -1,4 +1,4 @@
-//! `identify` on the driven-mass rig (docs/model.md, the driven-mass rig), `M q'' = u - F_f(q') - offset`.
+//! `identify` on the driven-mass rig (docs/MODEL.md, the driven-mass rig), `M q'' = u - F_f(q') - offset`.
 //!
 //! The inverse dynamic model is linear in M, Fc, Fv and the offset, so they are found
 //! together by least squares on the measured force (IDIM-LS, as the EMPS benchmark's
@@ -179,7 +179,7 @@ pub fn process(rec: &DrivenRecording, rig: &DrivenRigFile) -> Result<Processed> 
 
 /// One effect of the driven-mass rig, on top of the base parameters [`BASE`].
 pub trait DrivenEffect: Sync + Send {
-    /// The name used in every file (docs/model.md, the driven-mass rig).
+    /// The name used in every file (docs/MODEL.md, the driven-mass rig).
     fn name(&self) -> &'static str;
     fn params(&self) -> &'static [Param];
     /// Base entries the effect takes over (held at their base values while it is fitted).

@@ -2,7 +2,7 @@
 //! friction force, jointly over all recordings of one rig.
 //!
 //! In slip, `F = -s max(0, T_s(u) + mu0 dN)` with `s = sgn(v_rel)`, `u = |v_rel|`
-//! (docs/model.md, the belt rig); a breakaway is the same law at `u = 0`. Every parameter is positive and
+//! (docs/MODEL.md, the belt rig); a breakaway is the same law at `u = 0`. Every parameter is positive and
 //! is fitted as its logarithm, so it stays positive by construction. The start comes from
 //! variable projection: for fixed t1, t2 and vmax_p the law is linear in the rest, so a
 //! grid over those three and a linear least-squares solve at each point gives a start

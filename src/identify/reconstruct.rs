@@ -1,5 +1,5 @@
 //! From a recording to the friction force: filter, differentiate, reconstruct
-//! `F = m x'' + k1 x + k2 (x - y) + c1 (v - w)` (the block equation, docs/model.md (the belt rig)), and
+//! `F = m x'' + k1 x + k2 (x - y) + c1 (v - w)` (the block equation, docs/MODEL.md (the belt rig)), and
 //! segment stick from slip.
 
 use crate::error::{Error, InputError, Result};

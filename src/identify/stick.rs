@@ -34,7 +34,7 @@ impl StuckMotion {
 /// least squares weighted by the sensor noise; `None` with fewer than ten samples.
 ///
 /// In stick `v = v_b`, so x is a line of known slope, and the angle body is a linear
-/// oscillator driven by it (docs/model.md, the belt rig, the angle-body equation with `v = v_b`). With the
+/// oscillator driven by it (docs/MODEL.md, the belt rig, the angle-body equation with `v = v_b`). With the
 /// state (y, w, x, 1) the stuck motion is `exp(A t)` times its initial value, so every
 /// measured x and y is linear in (x, y, w) at `lo`.
 fn fit_motion(s: &Signals, lo: usize, hi: usize) -> Option<StuckMotion> {
@@ -89,7 +89,7 @@ pub(crate) fn stuck_state(s: &Signals, a: usize, b: usize) -> Option<[f64; 3]> {
     Some(fit_motion(s, lo, b.min(end))?.at(s.t[a]))
 }
 
-/// The force held in stick, F_req of docs/model.md (the belt rig), and dN, over every stick phase of `s`
+/// The force held in stick, F_req of docs/MODEL.md (the belt rig), and dN, over every stick phase of `s`
 /// (at 32 points of each, its smeared ends left out), from the stuck motion fitted to the
 /// raw positions: the low-passed force rings at every re-stick and breakaway, and a
 /// bound on a static limit read from its extremes is off by that ringing.
@@ -173,7 +173,7 @@ pub struct Breakaway {
     /// re-stick) [s].
     pub t: f64,
     pub stuck_for: f64,
-    /// The force that held the block at breakaway (`F_req` of docs/model.md (the belt rig), at the
+    /// The force that held the block at breakaway (`F_req` of docs/MODEL.md (the belt rig), at the
     /// stuck motion's state) and the normal-force change then [N].
     pub f_req: f64,
     pub dn: f64,

@@ -1,4 +1,4 @@
-//! Rig files and recordings of the driven-mass rig (docs/model.md, the driven-mass rig): position and drive
+//! Rig files and recordings of the driven-mass rig (docs/MODEL.md, the driven-mass rig): position and drive
 //! force channels (a voltage with its gain is a channel with a scale), the controller
 //! that made the recording (for the closed-loop simulation), and the processing: the
 //! same sampling, filter and derivative settings as the belt rig, with the Butterworth

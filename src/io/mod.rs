@@ -5,6 +5,7 @@
 //! link as an output is refused.
 
 pub mod driven;
+pub mod mat;
 pub mod model_file;
 pub mod rig;
 pub mod slider;
@@ -60,8 +61,10 @@ fn temp_name(path: &Path) -> PathBuf {
 /// Names a report folder holds; an existing `--out` with anything else in it is not an
 /// earlier report and is not replaced.
 fn is_report_file(name: &str) -> bool {
-    matches!(name, "model.toml" | "model_base.toml" | "summary.json" | "report.md" | "sweep.csv")
-        || name.ends_with(".png")
+    matches!(
+        name,
+        "model.toml" | "model_base.toml" | "summary.json" | "report.md" | "report.html" | "sweep.csv"
+    ) || name.ends_with(".png")
 }
 
 /// A report folder written as one unit: its files go into a fresh staging folder beside
@@ -266,10 +269,14 @@ use crate::error::InputError;
 
 /// Read a CSV table of numbers: comma, semicolon or tab delimited (told apart by the
 /// header line), a decimal comma where the delimiter is not a comma, `#` comment lines,
-/// a UTF-8 BOM and CRLF line ends. Every field must be a finite number.
+/// a UTF-8 BOM and CRLF line ends. Every field must be a finite number. A MATLAB .mat
+/// file (told by its header) is read as the table of its vectors ([`mat`]).
 pub fn read_table(path: &Path) -> Result<Table> {
     let bytes = std::fs::read(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
     let file = path.display().to_string();
+    if mat::is_mat(&bytes) {
+        return Ok(mat::parse_mat(&bytes, &file)?);
+    }
     let rows = bytes.iter().filter(|b| **b == b'\n').count() as u64;
     if let Some(free) = available_memory() {
         check_fits(rows, free, &file)?;

@@ -1,4 +1,4 @@
-//! Rig files and recordings of the spring-block slider (docs/model.md, the spring-block
+//! Rig files and recordings of the spring-block slider (docs/MODEL.md, the spring-block
 //! slider). One rig file holds the slider (m, N) and what changes between its runs (the
 //! spring k and the drive speed V) for all of them, or per recording in
 //! `[recordings.<file stem>]`. The measured channel is the spring force, as a

@@ -1,8 +1,8 @@
-//! The friction models of docs/model.md as types, in SI units.
+//! The friction models of docs/MODEL.md as types, in SI units.
 //!
 //! A [`ModelFile`] is what `identify` exports and `simulate` reads: the rig, its
-//! friction law, the effects of docs/model.md (effects) that are switched on, and optionally the
-//! settings of a simulation run. Field names are docs/model.md's (`Ts_p`, `Tinf_n`, `mu0`).
+//! friction law, the effects of docs/MODEL.md (effects) that are switched on, and optionally the
+//! settings of a simulation run. Field names are docs/MODEL.md's (`Ts_p`, `Tinf_n`, `mu0`).
 
 pub mod paper;
 pub mod slider;
@@ -10,7 +10,7 @@ pub mod slider;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
-/// The unit of a friction or effect parameter, by its name in docs/model.md ("1" for
+/// The unit of a friction or effect parameter, by its name in docs/MODEL.md ("1" for
 /// a dimensionless one, "" for a name that is none of them).
 pub fn unit(name: &str) -> &'static str {
     match name {
@@ -30,7 +30,7 @@ pub fn unit(name: &str) -> &'static str {
     }
 }
 
-/// The constants of the 2-DOF belt rig (docs/model.md, the belt rig).
+/// The constants of the 2-DOF belt rig (docs/MODEL.md, the belt rig).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BeltRig {
@@ -240,7 +240,7 @@ impl PivotFriction {
     }
 }
 
-/// The effects of docs/model.md (effects) that are switched on (absent = off).
+/// The effects of docs/MODEL.md (effects) that are switched on (absent = off).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Effects {
@@ -310,7 +310,7 @@ impl BeltSpeedRipple {
     }
 }
 
-/// The driven-mass rig (docs/model.md, the driven-mass rig): `M q'' = u - F_f(q') - offset`.
+/// The driven-mass rig (docs/MODEL.md, the driven-mass rig): `M q'' = u - F_f(q') - offset`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DrivenRig {

@@ -1,4 +1,4 @@
-//! The paper's dimensionless form and its Fig. 10 preset (docs/model.md, the belt rig).
+//! The paper's dimensionless form and its Fig. 10 preset (docs/MODEL.md, the belt rig).
 //!
 //! Time `tau = omega t` with `omega^2 = k1 / m`, lengths in `L`, forces in `k2 L`, so
 //! masses are in `k2 / omega^2`, velocities in `L omega` and dampers in `k2 / omega`. In

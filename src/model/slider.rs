@@ -1,4 +1,4 @@
-//! The spring-block slider (docs/model.md, the spring-block slider): a slider of mass m
+//! The spring-block slider (docs/MODEL.md, the spring-block slider): a slider of mass m
 //! pulled through a spring k whose far end moves at the drive speed V over a fixed
 //! track, normal force N. In slip `m x'' = k (V t - x) - sgn(v) N mu_k(|v|)`; in stick
 //! the slider holds while `|k (V t - x)| <= N mu_s` and breaks away when the spring

@@ -154,7 +154,7 @@ pub fn write(mut folder: super::Folder, id: &DrivenIdentified) -> Result<Written
             folder.add(loop_figure(&out, s, l, id.augmented_loops.get(k))?);
         }
     }
-    folder.put("report.md", markdown(id).as_bytes())?;
+    folder.put_report(&markdown(id))?;
     Ok(Written { files: folder.commit()?, summary, lines: terminal(id), warnings: id.warnings.clone() })
 }
 

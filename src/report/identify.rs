@@ -285,7 +285,7 @@ pub fn write(mut folder: super::Folder, id: &Identified, maps: &[crate::sweep::M
         }
         let _ = writeln!(md, "\n![stability map]({name})\n");
     }
-    folder.put("report.md", md.as_bytes())?;
+    folder.put_report(&md)?;
     Ok(Written { files: folder.commit()?, summary, lines, warnings: id.warnings.clone() })
 }
 

@@ -23,6 +23,7 @@ fn register_font() {
 }
 
 pub mod driven;
+pub mod html;
 pub mod identify;
 pub mod slider;
 pub mod sweep;
@@ -50,6 +51,14 @@ impl Folder {
         crate::io::write_atomic(&p, bytes)?;
         self.files.push(p);
         Ok(())
+    }
+    /// `report.md` and beside it `report.html`, the same with the figures written so far
+    /// inlined (one file to mail or archive), titled by the first heading.
+    pub fn put_report(&mut self, md: &str) -> Result<()> {
+        self.put("report.md", md.as_bytes())?;
+        let title = md.lines().find_map(|l| l.strip_prefix("# ")).unwrap_or("frictionid report");
+        let page = html::page(md, self.dir(), title)?;
+        self.put("report.html", page.as_bytes())
     }
     /// A file drawn into [`Folder::dir`] by its own writer.
     pub fn add(&mut self, path: std::path::PathBuf) {

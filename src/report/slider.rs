@@ -493,7 +493,7 @@ pub fn write(mut folder: Folder, id: &SliderIdentified) -> Result<Written> {
     for f in figures(&out, id)? {
         folder.add(f);
     }
-    folder.put("report.md", markdown(id).as_bytes())?;
+    folder.put_report(&markdown(id))?;
     Ok(Written { files: folder.commit()?, summary, lines: terminal(id), warnings: id.warnings.clone() })
 }
 
@@ -543,6 +543,6 @@ pub fn write_validation(mut folder: Folder, runs: &[SliderValidated], model_path
     }
     let summary = json!({"kind": "spring_slider", "model": model_name, "runs": rows});
     folder.put("summary.json", serde_json::to_string_pretty(&summary).expect("json").as_bytes())?;
-    folder.put("report.md", s.as_bytes())?;
+    folder.put_report(&s)?;
     Ok(Written { files: folder.commit()?, summary, lines, warnings: Vec::new() })
 }

@@ -38,7 +38,7 @@ pub fn write(mut folder: Folder, map: &Map, model: &Path) -> Result<Written> {
     draw_map(&path, map, &name)?;
     folder.add(path);
     let lines = lines(map);
-    folder.put("report.md", markdown(map, &name, figure, &lines).as_bytes())?;
+    folder.put_report(&markdown(map, &name, figure, &lines))?;
     Ok(Written { files: folder.commit()?, summary, lines, warnings: Vec::new() })
 }
 

@@ -126,7 +126,7 @@ pub fn write(mut folder: Folder, sc: &Scored, model_path: &Path) -> Result<Writt
     for f in figures {
         folder.add(f);
     }
-    folder.put("report.md", md.as_bytes())?;
+    folder.put_report(&md)?;
     Ok(Written { files: folder.commit()?, summary, lines: terminal(sc), warnings: Vec::new() })
 }
 

@@ -1,4 +1,4 @@
-//! The 2-DOF belt rig of docs/model.md (the belt rig) as a hybrid system, with every effect of docs/model.md.
+//! The 2-DOF belt rig of docs/MODEL.md (the belt rig) as a hybrid system, with every effect of docs/MODEL.md.
 //!
 //! State (component: meaning): 0 t, 1 x, 2 v, 3 y, 4 w, 5 s (sliding distance, for
 //! `fade`), 6 T~ (the lagged friction of `frictional_memory`), 7 W_f (work done by

@@ -1,4 +1,4 @@
-//! The driven-mass rig of docs/model.md (the driven-mass rig), `M q'' = u(t) - F_f(q') - offset`, as a hybrid
+//! The driven-mass rig of docs/MODEL.md (the driven-mass rig), `M q'' = u(t) - F_f(q') - offset`, as a hybrid
 //! system driven by a force signal.
 //!
 //! State: 0 t, 1 q, 2 q', 3 W_f (work done by friction). The mass sticks while the net

@@ -13,8 +13,9 @@
 //! 1. A switching function is positive inside its mode. A step triggers it when a sample
 //!    of `g` on the dense output goes from `> 0` to `<= 0`, or from "zero within
 //!    `event_tol`" at the start of the step to clearly negative (a mode entered on its own
-//!    boundary that then leaves it). A tangential touch that never goes negative does not
-//!    trigger, so a grazing contact does not switch.
+//!    boundary that then leaves it; if `g` rises at the start, it went inside first and
+//!    the crossing is the one after its peak). A tangential touch that never goes
+//!    negative does not trigger, so a grazing contact does not switch.
 //! 2. The new mode is chosen by the system from the value *and rate* of its constraint
 //!    functions (`HybridSystem::switch`), so it is consistent to first order and is not
 //!    left again at the same instant.
