@@ -38,8 +38,13 @@ fn the_sliders_steady_sliding_has_its_closed_form_eigenvalues_and_boundary() {
         assert!((e[0].0 - re).abs() <= 1e-6 * im && (e[0].1.abs() - im).abs() <= 1e-6 * im, "{e:?}");
         assert!((s.slope + gamma).abs() < 1e-15);
         assert_eq!(s.stable(), gamma < 0.0);
+        assert!(!s.marginal());
         assert!((s.state[0].1 - (0.30 - gamma * 1.1e-3)).abs() < 1e-12, "equilibrium {:?}", s.state);
     }
+    // A flat law leaves the undamped slider marginal: neither stable nor unstable.
+    let flat = SliderPoint::new(&slider(0.0), Settings::new()).steady().unwrap();
+    assert!(flat.marginal() && !flat.stable(), "growth {} at gamma = 0", flat.growth());
+    assert!(!SliderPoint::new(&slider(-0.3), Settings::new()).steady().unwrap().marginal());
     // The sweep's boundary: where the friction slope changes sign, gamma = 0.
     let axes = [Axis::parse("gamma=-0.55:0.45:5").unwrap()];
     let map =

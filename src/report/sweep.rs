@@ -87,7 +87,8 @@ fn csv(map: &Map) -> String {
             f(a.map(|a| a.settled_after)),
             f(lin.map(|l| l.growth())),
             f(lin.map(|l| l.frequency())),
-            lin.map(|l| l.stable().to_string()).unwrap_or_default(),
+            lin.map(|l| if l.marginal() { "marginal".to_string() } else { l.stable().to_string() })
+                .unwrap_or_default(),
             p.error.as_deref().unwrap_or("").replace([',', '\n'], ";"),
         );
     }
@@ -164,10 +165,18 @@ pub fn lines(map: &Map) -> Vec<String> {
         ));
     }
     if map.boundaries.is_empty() {
-        let stable = map.linear.iter().filter(|l| l.steady.as_ref().is_some_and(|s| s.stable())).count();
+        let count = |f: fn(&crate::sweep::Steady) -> bool| {
+            map.linear.iter().filter(|l| l.steady.as_ref().is_some_and(f)).count()
+        };
+        let (stable, marginal) = (count(|s| s.stable()), count(|s| s.marginal()));
         lines.push(format!(
-            "steady sliding is linearly stable at {stable} of {} points, with no crossing between them",
-            map.linear.len()
+            "steady sliding is linearly stable at {stable} of {} points{}, with no crossing between them",
+            map.linear.len(),
+            if marginal > 0 {
+                format!(" (marginal, neither growing nor decaying, at {marginal})")
+            } else {
+                String::new()
+            }
         ));
     }
     let h = hysteresis(map);

@@ -34,8 +34,19 @@ impl Steady {
         let im = self.eigenvalues.iter().filter(|e| e.0 == g).map(|e| e.1.abs()).fold(0.0, f64::max);
         im / (2.0 * std::f64::consts::PI)
     }
+    /// Every eigenvalue has a real part below zero, by more than the Jacobian resolves.
     pub fn stable(&self) -> bool {
-        self.growth() < 0.0
+        self.growth() < -self.resolution()
+    }
+    /// The largest real part is zero within what the Jacobian resolves (an undamped rig
+    /// on a flat stretch of its law): neither growth nor decay is shown.
+    pub fn marginal(&self) -> bool {
+        self.growth().abs() <= self.resolution()
+    }
+    /// What the central differences resolve of a real part: 1e-6 of the largest
+    /// eigenvalue's magnitude.
+    fn resolution(&self) -> f64 {
+        1e-6 * self.eigenvalues.iter().map(|e| e.0.hypot(e.1)).fold(0.0, f64::max)
     }
 }
 

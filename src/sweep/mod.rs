@@ -310,12 +310,14 @@ fn crossings<R: Rig>(rig: &R, axes: &[Axis], row: Option<f64>, line: &[Linear]) 
         r.steady().ok()
     };
     let mut out = Vec::new();
+    // Between neighbours on either side of zero; a marginal point (zero within what the
+    // Jacobian resolves) is on neither, so its noise makes no boundary.
     for w in line.windows(2) {
         let (Some(a), Some(b)) = (&w[0].steady, &w[1].steady) else { continue };
-        let (ga, gb) = (a.growth(), b.growth());
-        if (ga < 0.0) == (gb < 0.0) {
+        if a.marginal() || b.marginal() || a.stable() == b.stable() {
             continue;
         }
+        let (ga, gb) = (a.growth(), b.growth());
         let (mut lo, mut hi) = (w[0].values[0], w[1].values[0]);
         let step = (hi - lo).abs();
         let mut frequency = f64::NAN;
