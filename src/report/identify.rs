@@ -264,8 +264,11 @@ pub fn write(mut folder: super::Folder, id: &Identified, maps: &[crate::sweep::M
         folder.add(time_figure(&out, s, v)?);
         folder.add(phase_figure(&out, s, v)?);
     }
-    let mut md = markdown(id, &summary);
+    let md = markdown(id, &summary);
     let mut lines = terminal(id, &base, augmented.as_ref());
+    // The maps' section goes before the figures.
+    let at = md.find("\n## Figures\n").unwrap_or(md.len());
+    let (mut md, figures) = (md[..at].to_string(), md[at..].to_string());
     if !maps.is_empty() {
         let _ = writeln!(
             md,
@@ -283,8 +286,9 @@ pub fn write(mut folder: super::Folder, id: &Identified, maps: &[crate::sweep::M
                 lines.push(l);
             }
         }
-        let _ = writeln!(md, "\n![stability map]({name})\n");
+        let _ = writeln!(md, "\n![stability map]({name})");
     }
+    md.push_str(&figures);
     folder.put_report(&md)?;
     Ok(Written { files: folder.commit()?, summary, lines, warnings: id.warnings.clone() })
 }
