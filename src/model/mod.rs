@@ -508,9 +508,8 @@ pub fn with_constant<T: Serialize + serde::de::DeserializeOwned>(
     let mut tree = serde_json::to_value(model).map_err(|e| e.to_string())?;
     let mut all = Vec::new();
     leaves(&tree, &mut Vec::new(), &mut all);
-    let want: Vec<&str> = name.split('.').collect();
-    let found: Vec<&Vec<String>> =
-        all.iter().filter(|p| p.ends_with(&want.iter().map(|s| s.to_string()).collect::<Vec<_>>())).collect();
+    let want: Vec<String> = name.split('.').map(str::to_string).collect();
+    let found: Vec<&Vec<String>> = all.iter().filter(|p| p.ends_with(&want)).collect();
     let path = match found.as_slice() {
         [one] => (*one).clone(),
         [] => {

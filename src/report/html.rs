@@ -33,8 +33,8 @@ pub fn page(md: &str, dir: &Path, title: &str) -> Result<String> {
     for line in md.lines() {
         let t = line.trim_end();
         if t.starts_with('|') {
-            if !para.is_empty() || list {
-                flush(&mut body, &mut para, &mut list, &mut Vec::new());
+            if table.is_empty() {
+                flush(&mut body, &mut para, &mut list, &mut table);
             }
             table.push(t);
             continue;

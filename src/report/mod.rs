@@ -182,14 +182,30 @@ fn bounds(vals: impl Iterator<Item = f64>) -> (f64, f64) {
 
 /// Draw panels on a grid of `rows` x `cols` into a PNG at `path`, written atomically.
 pub fn draw_panels(path: &Path, rows: usize, cols: usize, title: &str, panels: &[Panel]) -> Result<()> {
-    register_font();
     let size = (560 * cols as u32, 380 * rows as u32 + 40);
+    render(path, size, |root| draw_to(root, rows, cols, title, panels))
+}
+
+/// Draw with `f` on a white canvas of `size` pixels into a PNG at `path`, written
+/// atomically: drawn beside it under a hidden name and renamed into place, removed if
+/// the drawing fails.
+pub(crate) fn render(
+    path: &Path,
+    size: (u32, u32),
+    f: impl FnOnce(&DrawingArea<BitMapBackend, plotters::coord::Shift>) -> std::result::Result<(), String>,
+) -> Result<()> {
+    register_font();
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let tmp = path.with_file_name(format!(".{name}.{}.tmp.png", std::process::id()));
     if let Some(d) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(d).map_err(|source| Error::Io { path: d.to_path_buf(), source })?;
     }
-    let drawn = draw_to(&tmp, size, rows, cols, title, panels);
+    let drawn = (|| {
+        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        f(&root)?;
+        root.present().map_err(|e| e.to_string())
+    })();
     let done = drawn.and_then(|_| std::fs::rename(&tmp, path).map_err(|e| e.to_string()));
     if let Err(e) = done {
         let _ = std::fs::remove_file(&tmp);
@@ -199,15 +215,12 @@ pub fn draw_panels(path: &Path, rows: usize, cols: usize, title: &str, panels: &
 }
 
 fn draw_to(
-    tmp: &Path,
-    size: (u32, u32),
+    root: &DrawingArea<BitMapBackend, plotters::coord::Shift>,
     rows: usize,
     cols: usize,
     title: &str,
     panels: &[Panel],
 ) -> std::result::Result<(), String> {
-    let root = BitMapBackend::new(tmp, size).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
     let root = root.titled(title, ("sans-serif", 22)).map_err(|e| e.to_string())?;
     let areas = root.split_evenly((rows, cols));
     for (area, p) in areas.iter().zip(panels) {
@@ -266,7 +279,7 @@ fn draw_to(
                 .map_err(|e| e.to_string())?;
         }
     }
-    root.present().map_err(|e| e.to_string())
+    Ok(())
 }
 
 /// The figure of a simulated belt run: time histories (the paper's Fig. 10) beside the

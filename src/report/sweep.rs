@@ -2,8 +2,8 @@
 //! the points as CSV, summary.json and report.md.
 
 use super::identify::Written;
-use super::{register_font, Folder};
-use crate::error::{Error, Result};
+use super::Folder;
+use crate::error::Result;
 use crate::sweep::{Direction, Linear, Map, Point, Regime};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -45,10 +45,13 @@ pub fn write(mut folder: Folder, map: &Map, model: &Path) -> Result<Written> {
 /// The map's figure at `path`: the bifurcation diagram of one constant, the regime
 /// map of two; `title` names what is mapped.
 pub fn draw_map(path: &Path, map: &Map, title: &str) -> Result<()> {
-    draw(
-        path,
-        |root| if map.axes.len() == 1 { bifurcation(root, map, title) } else { regime_map(root, map, title) },
-    )
+    super::render(path, (1100, 900), |root| {
+        if map.axes.len() == 1 {
+            bifurcation(root, map, title)
+        } else {
+            regime_map(root, map, title)
+        }
+    })
 }
 
 /// The linear result at a point's values.
@@ -248,27 +251,6 @@ fn markdown(map: &Map, model: &str, figure: &str, lines: &[String]) -> String {
     s
 }
 
-/// Draw into a PNG at `path`, written atomically.
-fn draw(
-    path: &Path,
-    f: impl FnOnce(&DrawingArea<BitMapBackend, Shift>) -> std::result::Result<(), String>,
-) -> Result<()> {
-    register_font();
-    let tmp = path.with_extension("tmp.png");
-    let done = (|| {
-        let root = BitMapBackend::new(&tmp, (1100, 900)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
-        f(&root)?;
-        root.present().map_err(|e| e.to_string())
-    })()
-    .and_then(|_| std::fs::rename(&tmp, path).map_err(|e| e.to_string()));
-    if let Err(e) = done {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(Error::Io { path: path.to_path_buf(), source: std::io::Error::other(e) });
-    }
-    Ok(())
-}
-
 /// Amplitude, stick fraction and sliding's growth rate against the constant swept:
 /// up-sweep points as triangles, down-sweep as circles, coloured by regime; the
 /// linear boundary as a vertical line in each panel.
@@ -304,20 +286,7 @@ fn bifurcation(
             legend(&key, true)?;
         }
         let yr = super::bounds(map.points.iter().filter_map(get).chain([0.0]));
-        let mut chart = ChartBuilder::on(&area)
-            .caption(*title, ("sans-serif", 16))
-            .margin(10)
-            .x_label_area_size(36)
-            .y_label_area_size(80)
-            .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
-            .map_err(e)?;
-        chart
-            .configure_mesh()
-            .x_desc(x_label.as_str())
-            .y_desc(y_label.as_str())
-            .label_style(("sans-serif", 12))
-            .draw()
-            .map_err(e)?;
+        let mut chart = axes(&area, title, &x_label, y_label, xr, yr, 80)?;
         boundary_lines(&mut chart, map, yr)?;
         if i == 0 {
             sliding_line(&mut chart, &growth, true)?;
@@ -334,23 +303,8 @@ fn bifurcation(
     }
     let (growth_area, _) = panels[2].split_horizontally(panels[2].dim_in_pixel().0 as i32 - KEY_WIDTH);
     let gr = super::bounds(growth.iter().map(|g| g.1).chain([0.0]));
-    let mut chart = ChartBuilder::on(&growth_area)
-        .caption(
-            "steady sliding: growth rate of its least stable mode (max Re of the eigenvalues)",
-            ("sans-serif", 16),
-        )
-        .margin(10)
-        .x_label_area_size(36)
-        .y_label_area_size(80)
-        .build_cartesian_2d(xr.0..xr.1, gr.0..gr.1)
-        .map_err(e)?;
-    chart
-        .configure_mesh()
-        .x_desc(x_label.as_str())
-        .y_desc("growth rate [1/s]")
-        .label_style(("sans-serif", 12))
-        .draw()
-        .map_err(e)?;
+    let caption = "steady sliding: growth rate of its least stable mode (max Re of the eigenvalues)";
+    let mut chart = axes(&growth_area, caption, &x_label, "growth rate [1/s]", xr, gr, 80)?;
     chart
         .draw_series([PathElement::new(vec![(xr.0, 0.0), (xr.1, 0.0)], BLACK.stroke_width(1))])
         .map_err(e)?;
@@ -364,6 +318,35 @@ type Chart<'a, 'b> = ChartContext<
     BitMapBackend<'b>,
     Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
 >;
+
+/// A panel's axes with their caption, labels and mesh; `y_area` the width of the y
+/// labels' margin [px].
+fn axes<'a, 'b>(
+    area: &'a DrawingArea<BitMapBackend<'b>, Shift>,
+    caption: &str,
+    x_label: &str,
+    y_label: &str,
+    xr: (f64, f64),
+    yr: (f64, f64),
+    y_area: u32,
+) -> std::result::Result<Chart<'a, 'b>, String> {
+    let e = |e: DrawingAreaErrorKind<_>| e.to_string();
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", 16))
+        .margin(10)
+        .x_label_area_size(36)
+        .y_label_area_size(y_area)
+        .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc(y_label)
+        .label_style(("sans-serif", 12))
+        .draw()
+        .map_err(e)?;
+    Ok(chart)
+}
 
 /// Steady sliding along the axis, solid green where it is linearly stable, dashed red
 /// where not: at its growth rates (`at_zero` false) or at amplitude zero.
@@ -471,20 +454,8 @@ fn regime_map(
     legend(&key, false)?;
     let areas = maps.split_evenly((1, 2));
     for (area, (dir, word)) in areas.iter().zip([(Direction::Up, "up"), (Direction::Down, "down")]) {
-        let mut chart = ChartBuilder::on(area)
-            .caption(format!("{word} the {} axis", ax.name), ("sans-serif", 16))
-            .margin(10)
-            .x_label_area_size(36)
-            .y_label_area_size(70)
-            .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
-            .map_err(e)?;
-        chart
-            .configure_mesh()
-            .x_desc(label(&ax.name))
-            .y_desc(label(&ay.name))
-            .label_style(("sans-serif", 12))
-            .draw()
-            .map_err(e)?;
+        let caption = format!("{word} the {} axis", ax.name);
+        let mut chart = axes(area, &caption, &label(&ax.name), &label(&ay.name), xr, yr, 70)?;
         chart
             .draw_series(map.points.iter().filter(|p| p.direction == dir).map(|p| {
                 let (x, y) = (p.values[0], p.values[1]);
