@@ -174,11 +174,15 @@ pub fn simulate(opts: &SimulateOptions, progress: impl FnMut(f64, f64)) -> Resul
                 written.push(out.clone());
             }
             if let Some(p) = &plot_path {
-                let title = format!(
-                    "{} at v_b = {v_b} m/s",
-                    opts.model.as_ref().map_or_else(|| "preset".to_string(), |m| m.display().to_string())
-                );
-                report::belt_run_figure(p, &tr, v_b, &title)?;
+                // The presets are the paper's dimensionless form.
+                let dimensionless = opts.preset.is_some();
+                let title = match (&opts.model, &opts.preset) {
+                    (Some(m), _) => format!("{} at v_b = {v_b} m/s", m.display()),
+                    (None, preset) => {
+                        format!("preset {} (dimensionless) at v_b = {v_b}", preset.as_deref().unwrap_or(""))
+                    }
+                };
+                report::belt_run_figure(p, &tr, v_b, &title, dimensionless)?;
                 written.push(p.clone());
             }
             Ok(SimulateSummary {

@@ -175,6 +175,32 @@ pub fn effective(n: usize, rho: f64) -> f64 {
     (n as f64 * (1.0 - rho) / (1.0 + rho)).min(n as f64)
 }
 
+/// The sample cross-correlation of `a` and `b` at `lag` (`a` leading `b` by `lag`
+/// samples): `sum (a[i+lag] - mean a)(b[i] - mean b)` over the overlap, divided by
+/// the product of the two series' root sums of squares (the biased estimator MATLAB's
+/// `resid` and Box and Jenkins use: at lag 0 of a series with itself it is 1). 0 where
+/// either series is constant.
+pub fn xcorr(a: &[f64], b: &[f64], lag: isize) -> f64 {
+    let n = a.len().min(b.len());
+    if n == 0 {
+        return 0.0;
+    }
+    let ma = a[..n].iter().sum::<f64>() / n as f64;
+    let mb = b[..n].iter().sum::<f64>() / n as f64;
+    let ss = |v: &[f64], m: f64| v[..n].iter().map(|x| (x - m) * (x - m)).sum::<f64>();
+    let norm = (ss(a, ma) * ss(b, mb)).sqrt();
+    let l = lag.unsigned_abs();
+    if !(norm > 0.0) || l >= n {
+        return 0.0;
+    }
+    let c: f64 = if lag >= 0 {
+        (0..n - l).map(|i| (a[i + l] - ma) * (b[i] - mb)).sum()
+    } else {
+        (0..n - l).map(|i| (a[i] - ma) * (b[i + l] - mb)).sum()
+    };
+    c / norm
+}
+
 /// Ljung-Box statistic of `x` over `lags` lags and its p-value (chi-square with `lags`
 /// degrees of freedom): small p means the sequence is not white.
 pub fn ljung_box(x: &[f64], lags: usize) -> (f64, f64) {
@@ -182,12 +208,9 @@ pub fn ljung_box(x: &[f64], lags: usize) -> (f64, f64) {
     if n <= lags + 1 {
         return (0.0, 1.0);
     }
-    let mean = x.iter().sum::<f64>() / n as f64;
-    let c0: f64 = x.iter().map(|v| (v - mean) * (v - mean)).sum();
     let mut q = 0.0;
     for k in 1..=lags {
-        let ck: f64 = (k..n).map(|i| (x[i] - mean) * (x[i - k] - mean)).sum();
-        let rho = ck / c0.max(f64::MIN_POSITIVE);
+        let rho = xcorr(x, x, k as isize);
         q += rho * rho / (n - k) as f64;
     }
     q *= (n * (n + 2)) as f64;
@@ -208,6 +231,27 @@ mod tests {
         assert!((chi2_sf(18.307, 10.0) - 0.05).abs() < 1e-4);
         assert!((chi2_sf(3.841459, 1.0) - 0.05).abs() < 1e-5);
         assert!((chi2_sf(50.0, 20.0) - 2.1e-4).abs() < 2e-5);
+    }
+
+    /// The autocorrelation of a sampled sine is the cosine of the lag's phase, times the
+    /// overlap's share (n - k)/n of the biased estimator, to within the sum of its
+    /// oscillating part, at most 1/(n sin w) = 1e-4 here; a cross-correlation finds a
+    /// delay where it is.
+    #[test]
+    fn correlations_of_a_sine_and_a_delay() {
+        let (n, w) = (200_000usize, 0.05);
+        let x: Vec<f64> = (0..n).map(|i| (w * i as f64).sin()).collect();
+        for k in [0usize, 1, 7, 30, 120] {
+            let want = (n - k) as f64 / n as f64 * (w * k as f64).cos();
+            assert!((xcorr(&x, &x, k as isize) - want).abs() < 2e-4, "lag {k}");
+        }
+        let noise = crate::signal::noise::gaussian(n, 9);
+        let delayed: Vec<f64> = (0..n).map(|i| if i >= 5 { noise[i - 5] } else { 0.0 }).collect();
+        let best = (-20..=20isize)
+            .max_by(|&a, &b| xcorr(&delayed, &noise, a).total_cmp(&xcorr(&delayed, &noise, b)));
+        assert_eq!(best, Some(5));
+        assert!(xcorr(&delayed, &noise, 5) > 0.99);
+        assert!(xcorr(&delayed, &noise, -5).abs() < 4.0 / (n as f64).sqrt());
     }
 
     #[test]

@@ -177,4 +177,26 @@ fn a_run_that_adds_an_effect_shows_the_model_it_exports() {
     let stderr_table =
         model.split("[stderr]").nth(1).and_then(|t| t.split("\n[").next()).expect("a [stderr] table");
     assert!(stderr_table.lines().any(|l| l.starts_with("Fp = ")), "{model}");
+    // The validation table scores the exported model: its short-horizon NRMSE x is the
+    // augmented one of summary.json, an order of magnitude below the base model's.
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let (aug, base) =
+        (summary["augmented"]["nrmse_x"].as_f64().unwrap(), summary["base"]["nrmse_x"].as_f64().unwrap());
+    assert!(aug < 0.1 * base, "augmented {aug}, base {base}");
+    let table_row = md
+        .lines()
+        .skip_while(|l| !l.starts_with("## Validation by simulation"))
+        .find(|l| l.starts_with("| effect_pivot_friction_noisy |"))
+        .unwrap_or_else(|| panic!("{md}"));
+    let nrmse: f64 = table_row.split('|').nth(2).unwrap().trim().parse().unwrap();
+    assert!((nrmse - aug).abs() < 1e-4, "{table_row} against {aug}");
+    // What the data cannot tell is about the exported model: the base fit's doubts
+    // about t1 and t2, which the augmented fit resolves, are not repeated.
+    let cannot = md.split("## What the data cannot tell").nth(1).unwrap_or("");
+    let cannot = cannot.split("\n## ").next().unwrap_or("");
+    assert!(!cannot.contains("t1 and t2 are not separated"), "{cannot}");
+    for name in ["friction.png", "residual.png", "effect_pivot_friction_noisy_effect.png"] {
+        assert!(md.contains(&format!("]({name})")) && out.join(name).exists(), "{name}");
+    }
 }

@@ -127,6 +127,10 @@ impl Augmented {
             .chain(e.params().iter().map(|p| p.name.to_string()))
             .collect()
     }
+    /// The augmented model at `theta` (in the order of [`Augmented::names`]).
+    pub fn model_at(&self, rig: &BeltRig, theta: &[f64]) -> BeltModel {
+        Family { rig, effect: Some(self.effect_value().as_ref()) }.build(theta)
+    }
     /// The base entries the effect takes over (held at their base values, unused by the
     /// model's law).
     pub fn replaced(&self) -> &'static [usize] {

@@ -162,6 +162,11 @@ pub struct Fit {
     /// Standard errors (NaN for a parameter that was not identified).
     pub stderr: Params,
     pub identified: [bool; 9],
+    /// The covariance of `params` as the Jacobian gives it, also where a parameter has no
+    /// standard error of its own (NaN where it was not free): the curve's band over the
+    /// speeds reached is determined where single constants are not. `None` where none
+    /// was computed or the fit did not converge.
+    pub cov: Option<DMatrix<f64>>,
     pub warnings: Vec<Warning>,
     /// The reduced chi-square.
     pub chi2: f64,
@@ -252,8 +257,8 @@ pub fn fit(obs: &[Obs], prior: &Params) -> Result<Fit, String> {
     // The filters correlate the force over a slip phase: phases are the clusters.
     let clusters: Vec<usize> = obs.iter().map(|o| o.phase).collect();
     let spread = Spread { residuals: r.as_slice(), clusters: &clusters, resolution: 0.0, strict: false };
-    let (stderr, identified) = uncertainty(&j, chi2, &spread, &free, &params, &mut warnings);
-    Ok(Fit { params, stderr, identified, warnings, chi2, iterations, n_obs: obs.len() })
+    let (stderr, identified, cov) = uncertainty(&j, chi2, &spread, &free, &params, &mut warnings);
+    Ok(Fit { params, stderr, identified, cov, warnings, chi2, iterations, n_obs: obs.len() })
 }
 
 /// What the residuals of a fit say about its spread beyond the Jacobian: the residuals
@@ -324,7 +329,7 @@ pub fn uncertainty(
     free: &[usize],
     params: &Params,
     warnings: &mut Vec<Warning>,
-) -> (Params, [bool; 9]) {
+) -> (Params, [bool; 9], Option<DMatrix<f64>>) {
     let mut stderr = [f64::NAN; 9];
     let mut identified = [false; 9];
     // A parameter the fit drove to its bound (a logarithm run off towards minus
@@ -346,8 +351,14 @@ pub fn uncertainty(
             About::Other,
             "the Jacobian is singular: no standard errors (parameters not identifiable)",
         ));
-        return (stderr, identified);
+        return (stderr, identified, None);
     };
+    let mut real = DMatrix::from_element(9, 9, f64::NAN);
+    for (a, &i) in free.iter().enumerate() {
+        for (b, &k) in free.iter().enumerate() {
+            real[(i, k)] = params[i] * params[k] * cov[(a, b)];
+        }
+    }
     for (k, &i) in free.iter().enumerate() {
         let se_z = cov[(k, k)].sqrt();
         identified[i] = se_z.is_finite();
@@ -359,37 +370,61 @@ pub fn uncertainty(
             continue;
         }
         stderr[i] = params[i] * se_z;
-        if se_z > 0.5 {
+    }
+    let names: Vec<String> = NAMES.iter().map(|n| n.to_string()).collect();
+    let nulled = judge(&real, &params[..], &names, &mut stderr, spread.strict, warnings);
+    for i in nulled {
+        identified[i] = false;
+    }
+    (stderr, identified, Some(real))
+}
+
+/// What a user must be told of a fit's covariance `cov` of `params` (named `names`, the
+/// base's nine first): each relative standard error above a half, and t1 and t2 that
+/// the data do not separate (their logarithms' difference within two of its standard
+/// errors, or correlated beyond 0.995). With `strict` the double exponential's four
+/// constants then lose their standard errors in `stderr`; the entries nulled.
+pub fn judge(
+    cov: &DMatrix<f64>,
+    params: &[f64],
+    names: &[String],
+    stderr: &mut [f64],
+    strict: bool,
+    warnings: &mut Vec<Warning>,
+) -> Vec<usize> {
+    for (i, name) in names.iter().enumerate() {
+        let rel = stderr[i] / params[i].abs();
+        if rel > 0.5 {
             warnings.push(Warning::new(
                 About::Uncertainty,
-                format!(
-                    "{} is poorly identified: standard error {:.0} % of its value",
-                    NAMES[i],
-                    100.0 * se_z
-                ),
+                format!("{name} is poorly identified: standard error {:.0} % of its value", 100.0 * rel),
             ));
         }
     }
-    let (k1, k2) = (free.iter().position(|&i| i == T1), free.iter().position(|&i| i == T2));
-    if let (Some(k1), Some(k2)) = (k1, k2) {
-        let corr = cov[(k1, k2)] / (cov[(k1, k1)] * cov[(k2, k2)]).sqrt();
-        let sep = (params[T1].ln() - params[T2].ln()).abs();
-        let se = (cov[(k1, k1)] + cov[(k2, k2)] - 2.0 * cov[(k1, k2)]).sqrt();
-        if sep < 2.0 * se || corr.abs() > 0.995 {
-            warnings.push(Warning::new(About::Uncertainty, format!(
-                "t1 and t2 are not separated by the data (ln t2/t1 = {sep:.3} against a standard error of {se:.3}, \
-                 correlation {corr:.3}): the two exponentials act as one{}",
-                if spread.strict { "; A1, A2, t1 and t2 have no standard error, the curve over the speeds reached is what the data determine" } else { "" }
-            )));
-            if spread.strict {
-                for i in [A1, A2, T1, T2] {
-                    stderr[i] = f64::NAN;
-                    identified[i] = false;
-                }
-            }
-        }
+    // Variances and covariance of ln t1 and ln t2.
+    let v = |i: usize, k: usize| cov[(i, k)] / (params[i] * params[k]);
+    let (c11, c22, c12) = (v(T1, T1), v(T2, T2), v(T1, T2));
+    if !(c11.is_finite() && c22.is_finite() && c12.is_finite()) {
+        return Vec::new();
     }
-    (stderr, identified)
+    let corr = c12 / (c11 * c22).sqrt();
+    let sep = (params[T1].ln() - params[T2].ln()).abs();
+    let se = (c11 + c22 - 2.0 * c12).max(0.0).sqrt();
+    if !(sep < 2.0 * se || corr.abs() > 0.995) {
+        return Vec::new();
+    }
+    warnings.push(Warning::new(About::Uncertainty, format!(
+        "t1 and t2 are not separated by the data (ln t2/t1 = {sep:.3} against a standard error of {se:.3}, \
+         correlation {corr:.3}): the two exponentials act as one{}",
+        if strict { "; A1, A2, t1 and t2 have no standard error, the curve over the speeds reached is what the data determine" } else { "" }
+    )));
+    if !strict {
+        return Vec::new();
+    }
+    for i in [A1, A2, T1, T2] {
+        stderr[i] = f64::NAN;
+    }
+    vec![A1, A2, T1, T2]
 }
 
 /// A start from variable projection over (t1, t2, vmax_p), on at most a few thousand

@@ -270,6 +270,9 @@ pub struct OeFit {
     pub theta: Vec<f64>,
     /// Standard errors of the free entries (NaN elsewhere).
     pub stderr: Vec<f64>,
+    /// The covariance of `theta` (NaN in the rows and columns of entries that were not
+    /// free): the curve's band and the correlations come from it.
+    pub cov: Option<DMatrix<f64>>,
     /// Sum of squared noise-scaled residuals, and per scored sample.
     pub ssr: f64,
     pub cost_per_sample: f64,
@@ -398,6 +401,7 @@ pub(crate) fn fit_output_error(
     let ssr = r.norm_squared();
     let chi2 = ssr / (r.len() as f64 - n_par as f64).max(1.0);
     let mut stderr = vec![f64::NAN; theta.len()];
+    let mut cov_theta = None;
     let clusters = cycle_clusters(&at.residuals);
     let spread = Spread {
         residuals: r.as_slice(),
@@ -406,13 +410,22 @@ pub(crate) fn fit_output_error(
         strict: true,
     };
     if let Some(cov) = jacobian.as_ref().and_then(|j| covariance(j, chi2, &spread)) {
-        for (k, &i) in outer.space.free.iter().enumerate() {
+        let free = &outer.space.free;
+        for (k, &i) in free.iter().enumerate() {
             let se_z = cov[(k, k)].sqrt();
             // Below the simulator's resolution a standard error is not a determination.
             if se_z >= spread.resolution {
                 stderr[i] = outer.space.transform[i].slope(theta[i]) * se_z;
             }
         }
+        let slope = |i: usize| outer.space.transform[i].slope(theta[i]);
+        let mut c = DMatrix::from_element(theta.len(), theta.len(), f64::NAN);
+        for (a, &i) in free.iter().enumerate() {
+            for (b, &j) in free.iter().enumerate() {
+                c[(i, j)] = slope(i) * slope(j) * cov[(a, b)];
+            }
+        }
+        cov_theta = Some(c);
     }
     let end = Evaluation {
         theta: theta.clone(),
@@ -428,6 +441,7 @@ pub(crate) fn fit_output_error(
     Ok(OeFit {
         theta,
         stderr,
+        cov: cov_theta,
         end,
         ssr,
         cost_per_sample: ssr / (2.0 * samples as f64),

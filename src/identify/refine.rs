@@ -330,7 +330,7 @@ pub fn refine(
         resolution: RESOLVED * settings.rtol,
         strict: true,
     };
-    let (mut stderr, mut identified) = uncertainty(&j, chi2, &spread, &free, &params, &mut warnings);
+    let (mut stderr, mut identified, mut cov) = uncertainty(&j, chi2, &spread, &free, &params, &mut warnings);
     // With vmax_p held at the fastest slip, Tmin_p is the line's value there: the slope
     // is what the data determine, not the model's constant.
     if (!free.contains(&VMAX_P) || params[VMAX_P] >= 0.99 * fastest) && identified[TMIN_P] {
@@ -362,6 +362,7 @@ pub fn refine(
         // A standard error is a promise about the optimum; a fit that did not reach it
         // makes none.
         stderr = [f64::NAN; 9];
+        cov = None;
         warnings.push(Warning::new(
             About::Capped,
             format!(
@@ -370,7 +371,7 @@ pub fn refine(
             ),
         ));
     }
-    let fit = Fit { params, stderr, identified, warnings, chi2, iterations, n_obs: 2 * samples };
+    let fit = Fit { params, stderr, identified, cov, warnings, chi2, iterations, n_obs: 2 * samples };
     Ok(Refined {
         fit,
         segments: segs.len(),

@@ -161,7 +161,12 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
     let BaseFit { equation_error, start, refined } = base?;
     let last = refined.as_ref().map_or(&equation_error, |r| &r.fit);
     within_scales(&last.params, &signals, &rig.rig)?;
-    warnings.extend(last.warnings.iter().map(|w| w.text.clone()));
+    // What the data cannot tell of the exported model's constants: the base model's
+    // until an effect is added, then the augmented fit's own.
+    let uncertain = |w: &&crate::identify::fit::Warning| w.about == crate::identify::fit::About::Uncertainty;
+    warnings.extend(last.warnings.iter().filter(|w| !uncertain(w)).map(|w| w.text.clone()));
+    let mut uncertainty: Vec<String> =
+        last.warnings.iter().filter(uncertain).map(|w| w.text.clone()).collect();
     let model = belt_model(&rig.rig, &last.params);
     progress("validating by simulation");
     let mut validations = Vec::new();
@@ -234,9 +239,16 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
             e => e,
         })?;
         if let Some(a) = d.augmented.as_mut() {
+            let mut judged = Vec::new();
+            if let Some(cov) = a.fit.cov.clone() {
+                let names = a.names();
+                crate::identify::fit::judge(&cov, &a.fit.theta, &names, &mut a.fit.stderr, true, &mut judged);
+            }
+            uncertainty = judged.into_iter().map(|w| w.text).collect();
             if a.fit.capped {
                 // No promise about an optimum the refit did not reach.
                 a.fit.stderr.iter_mut().for_each(|s| *s = f64::NAN);
+                a.fit.cov = None;
                 warnings.push(format!(
                     "the refit of the model with {} stopped at its cap of {} iterations before its convergence tests held: \
                      its parameters may still be off their optimum, and no standard errors are given",
@@ -264,6 +276,7 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
         diagnosis = Some(d);
     }
     within_budget(&budget, passes, "the validation of the augmented model", &signals)?;
+    warnings.extend(uncertainty);
     let work = Work {
         steps: budget.spent(),
         passes: passes * budget.spent() as f64 / budget.steps().max(1) as f64,

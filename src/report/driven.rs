@@ -148,10 +148,13 @@ pub fn write(mut folder: super::Folder, id: &DrivenIdentified) -> Result<Written
     let summary = summary(id);
     folder.put("summary.json", serde_json::to_string_pretty(&summary).expect("json").as_bytes())?;
     let out = folder.dir().to_path_buf();
+    let effect = id.diagnosis.as_ref().and_then(|d| d.selected.clone()).unwrap_or_default();
     for (k, s) in id.signals.iter().enumerate() {
-        folder.add(force_figure(&out, s, &id.base.model, id.augmented().map(|a| &a.model))?);
+        let aug = id.augmented().map(|a| (&a.model, effect.as_str()));
+        folder.add(force_figure(&out, s, &id.base.model, aug)?);
+        folder.add(out.join(format!("residual_{}.png", s.name)));
         if let Some(l) = id.base_loops.get(k) {
-            folder.add(loop_figure(&out, s, l, id.augmented_loops.get(k))?);
+            folder.add(loop_figure(&out, s, l, id.augmented_loops.get(k).map(|a| (a, effect.as_str())))?);
         }
     }
     folder.put_report(&markdown(id))?;
@@ -171,8 +174,11 @@ pub(crate) fn force_figure(
     out: &Path,
     s: &Processed,
     base_model: &DrivenModel,
-    aug_model: Option<&DrivenModel>,
+    aug_model: Option<(&DrivenModel, &str)>,
 ) -> Result<PathBuf> {
+    let aug_label = aug_model.map(|a| format!("with {}", a.1)).unwrap_or_default();
+    let aug_law_label = aug_model.map(|a| format!("F_f with {}", a.1)).unwrap_or_default();
+    let aug_model = aug_model.map(|a| a.0);
     let t: Vec<f64> = (0..s.q.len()).map(|i| s.time(i)).collect();
     let (t, qd, qdd, u) =
         (decimated(s, &t), decimated(s, &s.qd), decimated(s, &s.qdd), s.u_kept(Part::All).to_vec());
@@ -200,9 +206,9 @@ pub(crate) fn force_figure(
         Series::line(&grid, &base_law, FITTED, "base F_f"),
     ];
     if let (Some(a), Some(ra), Some(al)) = (&aug, &r_aug, &aug_law) {
-        force.push(Series::line(&t, a, SIMULATED, "augmented"));
-        res.push(Series::line(&t, ra, SIMULATED, "augmented"));
-        curve.push(Series::line(&grid, al, SIMULATED, "augmented F_f"));
+        force.push(Series::line(&t, a, SIMULATED, &aug_label));
+        res.push(Series::line(&t, ra, SIMULATED, &aug_label));
+        curve.push(Series::line(&grid, al, SIMULATED, &aug_law_label));
     }
     let panels = vec![
         Panel {
@@ -229,6 +235,16 @@ pub(crate) fn force_figure(
     ];
     let path = out.join(format!("force_{}.png", s.name));
     draw_panels(&path, 3, 1, &format!("{}: measured and model force", s.name), &panels)?;
+    let exported = r_aug.as_deref().unwrap_or(&r_base);
+    let name = if aug_model.is_some() { aug_label.as_str() } else { "the model" };
+    let corr = super::belt::Correlations::new(
+        (exported, &u),
+        r_aug.as_ref().map(|_| (&r_base[..], &u[..])),
+        ("force residual", "u", name),
+        "lag [samples]",
+    );
+    let resid_path = out.join(format!("residual_{}.png", s.name));
+    draw_panels(&resid_path, 1, 2, &format!("{}: residual analysis of the force", s.name), &corr.panels())?;
     Ok(path)
 }
 
@@ -238,21 +254,26 @@ pub(crate) fn loop_figure(
     out: &Path,
     s: &Processed,
     base: &LoopScore,
-    aug: Option<&LoopScore>,
+    aug: Option<(&LoopScore, &str)>,
 ) -> Result<PathBuf> {
+    let effect = aug.map_or("", |a| a.1);
+    let aug = aug.map(|a| a.0);
     let t: Vec<f64> = (0..s.q.len()).map(|i| s.time(i)).collect();
     let err = |l: &LoopScore| s.q_raw.iter().zip(&l.q_sim).map(|(m, q)| q - m).collect::<Vec<f64>>();
     let (e_base, e_aug) = (err(base), aug.map(err));
-    let label_b = format!("base (fit {:.1} %)", base.fit_percent);
-    let label_a = aug.map(|a| format!("augmented (fit {:.1} %)", a.fit_percent)).unwrap_or_default();
+    let label_b = format!("base model: fit {}", super::belt::fit_percent(base.fit_percent));
+    let label_a = aug
+        .map(|a| format!("with {effect}: fit {}", super::belt::fit_percent(a.fit_percent)))
+        .unwrap_or_default();
+    let label_ae = format!("with {effect}");
     let mut pos = vec![
         Series::line(&t, &s.q_raw, MEASURED, "measured"),
         Series::line(&t, &base.q_sim, FITTED, &label_b),
     ];
-    let mut errs = vec![Series::line(&t, &e_base, FITTED, "base")];
+    let mut errs = vec![Series::line(&t, &e_base, FITTED, "base model")];
     if let (Some(a), Some(ea)) = (aug, &e_aug) {
         pos.push(Series::line(&t, &a.q_sim, SIMULATED, &label_a));
-        errs.push(Series::line(&t, ea, SIMULATED, "augmented"));
+        errs.push(Series::line(&t, ea, SIMULATED, &label_ae));
     }
     let panels = vec![
         Panel { title: "position".into(), x_label: "t [s]", y_label: "q [m]", series: pos, monotone_x: true },

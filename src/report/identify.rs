@@ -1,7 +1,6 @@
 //! The report of an identify run: the exported model, `summary.json` (the formats of README.md),
 //! `report.md` and its figures, all written atomically into one folder.
 
-use super::{draw_panels, Panel, Series, FITTED, LIFTED, MEASURED, SIMULATED};
 use crate::error::Result;
 use crate::identify::fit::{Fit, NAMES, N_BASE};
 use crate::identify::{belt_model, named};
@@ -56,6 +55,39 @@ fn exported_rows(id: &Identified) -> Vec<(String, f64, f64)> {
             NAMES.iter().enumerate().map(|(i, n)| (n.to_string(), fit.params[i], fit.stderr[i])).collect()
         }
     }
+}
+
+/// Pairs of the exported model's parameters correlated beyond this (in magnitude) are
+/// named beside the table: their errors are not independent, and one interval read
+/// alone overstates what is unknown.
+const STRONG: f64 = 0.9;
+
+/// The exported model's strongly correlated pairs (both with a standard error), as
+/// (name, name, correlation), strongest first.
+fn correlated(id: &Identified) -> Vec<(String, String, f64)> {
+    let (names, stderr, cov): (Vec<String>, Vec<f64>, Option<&nalgebra::DMatrix<f64>>) =
+        match id.diagnosis.as_ref().and_then(|d| d.augmented.as_ref()) {
+            Some(a) => (a.names(), a.fit.stderr.clone(), a.fit.cov.as_ref()),
+            None => {
+                let f = id.final_fit();
+                (NAMES.iter().map(|n| n.to_string()).collect(), f.stderr.to_vec(), f.cov.as_ref())
+            }
+        };
+    let Some(cov) = cov else { return Vec::new() };
+    let mut out = Vec::new();
+    for i in 0..names.len() {
+        for j in i + 1..names.len() {
+            if !(stderr[i].is_finite() && stderr[j].is_finite()) {
+                continue;
+            }
+            let r = cov[(i, j)] / (cov[(i, i)] * cov[(j, j)]).sqrt();
+            if r.abs() >= STRONG {
+                out.push((names[i].clone(), names[j].clone(), r));
+            }
+        }
+    }
+    out.sort_by(|a, b| b.2.abs().total_cmp(&a.2.abs()));
+    out
 }
 
 /// What the terminal shows of a belt-rig identify: the exported model's parameters
@@ -256,13 +288,14 @@ pub fn write(mut folder: super::Folder, id: &Identified, maps: &[crate::sweep::M
         .map(|a| measures(&id.signals, &a.model, &id.augmented_validations));
     let mut summary = summary(id, &base, augmented.as_ref());
     summary["stability"] = json!(maps);
+    summary["correlated"] = json!(correlated(id)
+        .into_iter()
+        .map(|(a, b, r)| json!({"a": a, "b": b, "r": r}))
+        .collect::<Vec<_>>());
     folder.put("summary.json", serde_json::to_string_pretty(&summary).expect("json").as_bytes())?;
     let out = folder.dir().to_path_buf();
-    folder.add(friction_figure(&out, id)?);
-    folder.add(residual_figure(&out, id)?);
-    for (s, v) in id.signals.iter().zip(&id.validations) {
-        folder.add(time_figure(&out, s, v)?);
-        folder.add(phase_figure(&out, s, v)?);
+    for f in figures(&out, id)? {
+        folder.add(f);
     }
     let md = markdown(id, &summary);
     let mut lines = terminal(id, &base, augmented.as_ref());
@@ -342,6 +375,14 @@ fn markdown(id: &Identified, summary: &serde_json::Value) -> String {
             crate::model::unit(&name)
         );
     }
+    let pairs = correlated(id);
+    if !pairs.is_empty() {
+        let _ = writeln!(
+            md,
+            "\nStrongly correlated (|r| >= {STRONG}): {}. Their intervals are not independent: the curve over the speeds reached (the band in `friction.png`) is better determined than each constant alone.",
+            pairs.iter().map(|(a, b, r)| format!("`{a}` and `{b}` {r:+.3}")).collect::<Vec<_>>().join(", ")
+        );
+    }
     if let Some(r) = &id.refined {
         let _ = writeln!(
             md,
@@ -350,9 +391,11 @@ fn markdown(id: &Identified, summary: &serde_json::Value) -> String {
         );
     }
     let _ = writeln!(md, "\n## Validation by simulation\n");
-    let _ = writeln!(md, "Short horizon: the simulation restarts from the measured state at each stick start and scores the next cycle. Long: one run from the first sample.\n");
+    let _ = writeln!(md, "{}Short horizon: the simulation restarts from the measured state at each stick start and scores the next cycle. Long: one run from the first sample.\n",
+        augmented.map_or(String::new(), |a| format!("The exported model, with `{}` (the base model's errors are under What the model lacked). ", a.effect)));
     let _ = writeln!(md, "| recording | NRMSE x | NRMSE v | fit x % | fit v % | long NRMSE x | stick fraction meas / sim | period meas / sim [s] | amplitude meas / sim [m] |\n|---|---|---|---|---|---|---|---|---|");
-    for v in &id.validations {
+    let validations = if augmented.is_some() { &id.augmented_validations } else { &id.validations };
+    for v in validations {
         let _ = writeln!(
             md,
             "| {} | {:.4} | {:.4} | {:.1} | {:.1} | {:.3} | {:.3} / {:.3} | {:.4} / {:.4} | {:.4e} / {:.4e} |",
@@ -364,7 +407,9 @@ fn markdown(id: &Identified, summary: &serde_json::Value) -> String {
     let _ = writeln!(
         md,
         "\nFriction RMSE (reconstructed against fitted, slip samples and breakaways): {:.4} N.\n",
-        summary["base"]["friction_rmse"].as_f64().unwrap_or(f64::NAN)
+        summary[if augmented.is_some() { "augmented" } else { "base" }]["friction_rmse"]
+            .as_f64()
+            .unwrap_or(f64::NAN)
     );
     let _ = writeln!(md, "## Signal processing\n");
     for s in &id.signals {
@@ -447,8 +492,11 @@ fn markdown(id: &Identified, summary: &serde_json::Value) -> String {
         }
     }
     let _ = writeln!(md, "\n## Figures\n");
-    let _ = writeln!(md, "![friction characteristic](friction.png)\n\n![friction residual](residual.png)\n");
+    let _ = writeln!(md, "![friction characteristic](friction.png)\n\n![residual analysis](residual.png)\n");
     for s in &id.signals {
+        if let Some(a) = augmented {
+            let _ = writeln!(md, "![{0} before and after {1}]({0}_effect.png)\n", s.name, a.effect);
+        }
         let _ = writeln!(
             md,
             "![{0} time histories]({0}_time.png)\n\n![{0} phase planes]({0}_phase.png)\n",
@@ -458,208 +506,45 @@ fn markdown(id: &Identified, summary: &serde_json::Value) -> String {
     md
 }
 
-/// The friction characteristic at preload (the paper's Fig. 7): the reconstructed
-/// `T = -F - sgn(v_rel) mu0 dN` against v_rel, with the fitted branches.
-fn friction_figure(out: &Path, id: &Identified) -> Result<PathBuf> {
-    friction_curve(out, &id.signals, &crate::identify::belt_model(&id.rig.rig, &id.final_fit().params))
-}
-
-/// The reconstructed friction against v_rel with the model's branches.
-pub(crate) fn friction_curve(
-    out: &Path,
-    signals: &[crate::identify::reconstruct::Signals],
-    model: &crate::model::BeltModel,
-) -> Result<PathBuf> {
-    let mu0 = model.friction.mu0;
-    // Samples whose friction is within its noise of zero have lifted off: there the
-    // clamp, not the branch, sets the force, so they are drawn apart.
-    let (mut vr, mut tt, mut vl, mut tl) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    for s in signals {
-        for i in s.slip_samples() {
-            let t = -s.f[i] - s.v_rel[i].signum() * mu0 * s.dn(&model.rig, i);
-            if s.f[i].abs() < 3.0 * s.info.sigma_f {
-                vl.push(s.v_rel[i]);
-                tl.push(t);
-            } else {
-                vr.push(s.v_rel[i]);
-                tt.push(t);
-            }
-        }
-    }
-    let umax = vr.iter().fold(0.0f64, |a, b| a.max(b.abs()));
-    let grid: Vec<f64> = (0..=400).map(|k| -umax + 2.0 * umax * k as f64 / 400.0).collect();
-    let curve: Vec<f64> =
-        grid.iter().map(|&v| if v >= 0.0 { model.branch(1.0, v) } else { -model.branch(-1.0, -v) }).collect();
-    let panels = vec![Panel {
-        title: "friction characteristic at preload".into(),
-        x_label: "v_rel [m/s]",
-        y_label: "T = -F - sgn(v_rel) mu0 dN [N]",
-        series: vec![
-            Series::dots(&vr, &tt, MEASURED, "reconstructed"),
-            Series::dots(&vl, &tl, LIFTED, "lifted off (|F| within 3 sigma of 0)"),
-            Series::line(&grid, &curve, FITTED, "fitted T+ / T-"),
-        ],
-        monotone_x: false,
-    }];
-    let path = out.join("friction.png");
-    draw_panels(&path, 1, 1, "friction characteristic", &panels)?;
-    Ok(path)
-}
-
-/// The friction residual (reconstructed minus the model's law on the measured states)
-/// against time and against v_rel, for the base model and, if the diagnosis added an
-/// effect, the augmented one: the winning signature before and after.
-fn residual_figure(out: &Path, id: &Identified) -> Result<PathBuf> {
-    let base = crate::identify::belt_model(&id.rig.rig, &id.final_fit().params);
-    let aug = id.diagnosis.as_ref().and_then(|d| d.augmented.as_ref()).map(|a| &a.model);
-    residual_panels(out, &id.signals, &base, aug)
-}
-
-/// The friction residual of `base` (and of `aug`, if given) against time and v_rel.
-pub(crate) fn residual_panels(
-    out: &Path,
-    signals: &[crate::identify::reconstruct::Signals],
-    base: &crate::model::BeltModel,
-    aug: Option<&crate::model::BeltModel>,
-) -> Result<PathBuf> {
-    let series = |m: &crate::model::BeltModel| {
-        let r = crate::diagnose::residuals::residuals(m, signals);
-        let t: Vec<f64> = r.slip.iter().map(|s| s.t).collect();
-        let v: Vec<f64> = r.slip.iter().map(|s| s.sign * s.u).collect();
-        let e: Vec<f64> = r.slip.iter().map(|s| s.resid).collect();
-        (t, v, e)
+/// The figures of the exported model (the base model beside it where an effect was
+/// added): friction characteristic, residual analysis, time histories and phase planes
+/// of each recording, and the effect's before and after.
+fn figures(out: &Path, id: &Identified) -> Result<Vec<PathBuf>> {
+    use super::belt;
+    let rig = &id.rig.rig;
+    let fit = id.final_fit();
+    let base = belt_model(rig, &fit.params);
+    let augmented = id.diagnosis.as_ref().and_then(|d| d.augmented.as_ref());
+    let base_at = |th: &[f64]| belt_model(rig, &crate::identify::fit::base_of(th));
+    let aug_at = |th: &[f64]| augmented.map_or_else(|| base_at(th), |a| a.model_at(rig, th));
+    let label = augmented.map_or("the model".to_string(), |a| format!("the model with {}", a.effect));
+    let fitted = match augmented {
+        Some(a) => belt::Fitted {
+            model: &a.model,
+            label: &label,
+            theta: &a.fit.theta,
+            cov: a.fit.cov.as_ref(),
+            model_at: &aug_at,
+        },
+        None => belt::Fitted {
+            model: &base,
+            label: &label,
+            theta: &fit.params,
+            cov: fit.cov.as_ref(),
+            model_at: &base_at,
+        },
     };
-    let (tb, vb, eb) = series(base);
-    let aug = aug.map(series);
-    let mut over_t = vec![Series::dots(&tb, &eb, MEASURED, "base model")];
-    let mut over_v = vec![Series::dots(&vb, &eb, MEASURED, "base model")];
-    if let Some((ta, va, ea)) = &aug {
-        over_t.push(Series::dots(ta, ea, SIMULATED, "with the effect found"));
-        over_v.push(Series::dots(va, ea, SIMULATED, "with the effect found"));
-    }
-    let panels = vec![
-        Panel {
-            title: "friction residual in slip (recordings end to end)".into(),
-            x_label: "t [s]",
-            y_label: "F - F_model [N]",
-            series: over_t,
-            monotone_x: false,
-        },
-        Panel {
-            title: "against relative velocity".into(),
-            x_label: "v_rel [m/s]",
-            y_label: "F - F_model [N]",
-            series: over_v,
-            monotone_x: false,
-        },
+    let mut files = vec![
+        belt::friction_curve(out, &id.signals, &fitted)?,
+        belt::residual_panels(out, &id.signals, (fitted.model, &label), augmented.map(|_| &base))?,
     ];
-    let path = out.join("residual.png");
-    draw_panels(&path, 1, 2, "friction residual", &panels)?;
-    Ok(path)
-}
-
-/// Measured against simulated time histories (the paper's Fig. 10): the long overlay
-/// and the short-horizon restarts.
-pub(crate) fn time_figure(
-    out: &Path,
-    s: &crate::identify::reconstruct::Signals,
-    v: &crate::identify::validate::Validation,
-) -> Result<PathBuf> {
-    let (mut st, mut sx, mut sv) = (Vec::new(), Vec::new(), Vec::new());
-    for (i0, x, vel) in &v.short {
-        for k in 0..x.len() {
-            st.push(s.t[i0 + k]);
-            sx.push(x[k]);
-            sv.push(vel[k]);
+    let validations = if augmented.is_some() { &id.augmented_validations } else { &id.validations };
+    for (k, (s, v)) in id.signals.iter().zip(validations).enumerate() {
+        files.push(belt::time_figure(out, s, v, &label)?);
+        files.push(belt::phase_figure(out, s, v, &label)?);
+        if let (Some(a), Some(b)) = (augmented, id.validations.get(k)) {
+            files.push(belt::effect_figure(out, s, b, v, &a.effect)?);
         }
-        // A gap between cycles keeps the line from joining them.
-        st.push(f64::NAN);
-        sx.push(f64::NAN);
-        sv.push(f64::NAN);
     }
-    let y_sim = scaled(&v.long.phi, s);
-    let panels = vec![
-        Panel {
-            title: "block displacement, short horizon".into(),
-            x_label: "t [s]",
-            y_label: "x [m]",
-            series: vec![
-                Series::line(&s.t, &s.x_meas, MEASURED, "measured"),
-                Series::line(&st, &sx, SIMULATED, "simulated from each stick start"),
-            ],
-            monotone_x: true,
-        },
-        Panel {
-            title: "block velocity, short horizon".into(),
-            x_label: "t [s]",
-            y_label: "v [m/s]",
-            series: vec![
-                Series::line(&s.t, &s.v, MEASURED, "measured (filtered)"),
-                Series::line(&st, &sv, SIMULATED, "simulated"),
-            ],
-            monotone_x: true,
-        },
-        Panel {
-            title: "block displacement, one long run".into(),
-            x_label: "t [s]",
-            y_label: "x [m]",
-            series: vec![
-                Series::line(&s.t, &s.x_meas, MEASURED, "measured"),
-                Series::line(&v.long.t, &v.long.x, SIMULATED, "simulated"),
-            ],
-            monotone_x: true,
-        },
-        Panel {
-            title: "angle-body leg displacement, one long run".into(),
-            x_label: "t [s]",
-            y_label: "y = r phi [m]",
-            series: vec![
-                Series::line(&s.t, &s.y_meas, MEASURED, "measured"),
-                Series::line(&v.long.t, &y_sim, SIMULATED, "simulated"),
-            ],
-            monotone_x: true,
-        },
-    ];
-    let path = out.join(format!("{}_time.png", s.name));
-    draw_panels(&path, 2, 2, &format!("{}: measured against simulated", s.name), &panels)?;
-    Ok(path)
-}
-
-/// Simulated phi in the leg displacement y = r phi of the measurement.
-fn scaled(phi: &[f64], s: &crate::identify::reconstruct::Signals) -> Vec<f64> {
-    phi.iter().map(|p| p * s.rig.r).collect()
-}
-
-/// Phase planes (the paper's Fig. 9), measured against the long simulation.
-pub(crate) fn phase_figure(
-    out: &Path,
-    s: &crate::identify::reconstruct::Signals,
-    v: &crate::identify::validate::Validation,
-) -> Result<PathBuf> {
-    let y_sim = scaled(&v.long.phi, s);
-    let panels = vec![
-        Panel {
-            title: "block".into(),
-            x_label: "x [m]",
-            y_label: "v [m/s]",
-            series: vec![
-                Series::line(&s.x, &s.v, MEASURED, "measured (filtered)"),
-                Series::line(&v.long.x, &v.long.v, SIMULATED, "simulated"),
-            ],
-            monotone_x: false,
-        },
-        Panel {
-            title: "angle body".into(),
-            x_label: "y [m]",
-            y_label: "w [m/s]",
-            series: vec![
-                Series::line(&s.y, &s.w, MEASURED, "measured (filtered)"),
-                Series::line(&y_sim, &v.long.w, SIMULATED, "simulated"),
-            ],
-            monotone_x: false,
-        },
-    ];
-    let path = out.join(format!("{}_phase.png", s.name));
-    draw_panels(&path, 1, 2, &format!("{}: phase planes", s.name), &panels)?;
-    Ok(path)
+    Ok(files)
 }

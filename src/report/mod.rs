@@ -6,6 +6,7 @@
 
 use crate::error::{Error, Result};
 use crate::sim::BeltTrajectory;
+use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use std::path::Path;
 use std::sync::Once;
@@ -22,6 +23,7 @@ fn register_font() {
     });
 }
 
+pub mod belt;
 pub mod driven;
 pub mod html;
 pub mod identify;
@@ -72,22 +74,44 @@ impl Folder {
     }
 }
 
-/// One line (or cloud of points) of a panel.
+/// How a series is drawn.
+#[derive(Clone, Copy)]
+pub enum Style<'a> {
+    Line,
+    /// A line drawn dashed: a curve the data did not determine (a branch not exercised).
+    Dashed,
+    /// Dots: reconstructed samples against a fitted curve.
+    Dots,
+    /// Crosses at each point, large enough to find: events such as breakaways.
+    Marks,
+    /// The area between `y` and these upper values, shaded: a confidence band.
+    Band(&'a [f64]),
+}
+
+/// One line (or cloud of points, or band) of a panel.
 pub struct Series<'a> {
     pub x: &'a [f64],
     pub y: &'a [f64],
     pub color: RGBColor,
     pub label: &'a str,
-    /// Draw dots instead of a line (reconstructed samples against a fitted curve).
-    pub points: bool,
+    pub style: Style<'a>,
 }
 
 impl<'a> Series<'a> {
     pub fn line(x: &'a [f64], y: &'a [f64], color: RGBColor, label: &'a str) -> Self {
-        Series { x, y, color, label, points: false }
+        Series { x, y, color, label, style: Style::Line }
     }
     pub fn dots(x: &'a [f64], y: &'a [f64], color: RGBColor, label: &'a str) -> Self {
-        Series { x, y, color, label, points: true }
+        Series { x, y, color, label, style: Style::Dots }
+    }
+    pub fn dashed(x: &'a [f64], y: &'a [f64], color: RGBColor, label: &'a str) -> Self {
+        Series { x, y, color, label, style: Style::Dashed }
+    }
+    pub fn marks(x: &'a [f64], y: &'a [f64], color: RGBColor, label: &'a str) -> Self {
+        Series { x, y, color, label, style: Style::Marks }
+    }
+    pub fn band(x: &'a [f64], lo: &'a [f64], hi: &'a [f64], color: RGBColor, label: &'a str) -> Self {
+        Series { x, y: lo, color, label, style: Style::Band(hi) }
     }
 }
 
@@ -105,6 +129,8 @@ pub const MEASURED: RGBColor = RGBColor(0, 0, 0);
 pub const SIMULATED: RGBColor = RGBColor(200, 30, 30);
 pub const FITTED: RGBColor = RGBColor(30, 80, 200);
 pub const LIFTED: RGBColor = RGBColor(170, 170, 170);
+/// Samples drawn for context only (a lift-off cloud), light enough not to hide the data.
+pub const CONTEXT: RGBColor = RGBColor(205, 205, 205);
 
 /// Reduce a time history to at most two points per pixel column: the extremes of the
 /// column, in the order they occur.
@@ -182,8 +208,21 @@ fn bounds(vals: impl Iterator<Item = f64>) -> (f64, f64) {
 
 /// Draw panels on a grid of `rows` x `cols` into a PNG at `path`, written atomically.
 pub fn draw_panels(path: &Path, rows: usize, cols: usize, title: &str, panels: &[Panel]) -> Result<()> {
-    let size = (560 * cols as u32, 380 * rows as u32 + 40);
-    render(path, size, |root| draw_to(root, rows, cols, title, panels))
+    draw_rows(path, (560 * cols as u32, cols), &vec![380; rows], title, panels)
+}
+
+/// Draw panels row by row, `cols` a row in `width` pixels, each row `heights[r]` pixels
+/// high, into a PNG at `path`: an error trace under its overlay needs less height than
+/// the overlay.
+pub fn draw_rows(
+    path: &Path,
+    (width, cols): (u32, usize),
+    heights: &[u32],
+    title: &str,
+    panels: &[Panel],
+) -> Result<()> {
+    let size = (width, heights.iter().sum::<u32>() + 40);
+    render(path, size, |root| draw_to(root, cols, heights, title, panels))
 }
 
 /// Draw with `f` on a white canvas of `size` pixels into a PNG at `path`, written
@@ -216,102 +255,231 @@ pub(crate) fn render(
 
 fn draw_to(
     root: &DrawingArea<BitMapBackend, plotters::coord::Shift>,
-    rows: usize,
     cols: usize,
+    heights: &[u32],
     title: &str,
     panels: &[Panel],
 ) -> std::result::Result<(), String> {
     let root = root.titled(title, ("sans-serif", 22)).map_err(|e| e.to_string())?;
-    let areas = root.split_evenly((rows, cols));
+    let mut breaks = Vec::new();
+    let mut at = 0;
+    for h in &heights[..heights.len().saturating_sub(1)] {
+        at += *h as i32;
+        breaks.push(at);
+    }
+    let width = root.dim_in_pixel().0 as i32;
+    let col_breaks: Vec<i32> = (1..cols).map(|c| width * c as i32 / cols as i32).collect();
+    let areas: Vec<_> = root.split_by_breakpoints(&col_breaks, &breaks).into_iter().collect();
     for (area, p) in areas.iter().zip(panels) {
-        let bx = bounds(p.series.iter().flat_map(|s| s.x.iter().copied()));
-        let by = bounds(p.series.iter().flat_map(|s| s.y.iter().copied()));
-        let mut chart = ChartBuilder::on(area)
-            .caption(&p.title, ("sans-serif", 16))
-            .margin(8)
-            .x_label_area_size(36)
-            .y_label_area_size(64)
-            .build_cartesian_2d(bx.0..bx.1, by.0..by.1)
-            .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .x_desc(p.x_label)
-            .y_desc(p.y_label)
-            .label_style(("sans-serif", 12))
-            .x_labels(6)
-            .y_labels(6)
-            .draw()
-            .map_err(|e| e.to_string())?;
-        let (w, h) = area.dim_in_pixel();
-        for s in &p.series {
-            let pts = if p.monotone_x {
-                decimate_columns(s.x, s.y, bx.0, bx.1, w as usize)
-            } else {
-                decimate_pixels(s.x, s.y, bx, by, (w, h))
-            };
-            let color = s.color;
-            let drawn = if s.points {
+        draw_panel(area, p)?;
+    }
+    Ok(())
+}
+
+/// One panel: its key in a strip above the data (never over it), then the chart.
+fn draw_panel(
+    area: &DrawingArea<BitMapBackend, plotters::coord::Shift>,
+    p: &Panel,
+) -> std::result::Result<(), String> {
+    let keyed: Vec<&Series> = p.series.iter().filter(|s| !s.label.is_empty()).collect();
+    let area = if p.title.is_empty() {
+        area.clone()
+    } else {
+        area.titled(&p.title, ("sans-serif", 16)).map_err(|e| e.to_string())?
+    };
+    let (key, area) = if keyed.len() > 1 {
+        let rows = key_rows(&keyed, area.dim_in_pixel().0);
+        area.split_vertically(6 + 18 * rows.len() as i32)
+    } else {
+        let (k, a) = area.split_vertically(0);
+        (k, a)
+    };
+    if keyed.len() > 1 {
+        draw_key(&key, &keyed)?;
+    }
+    let bx = bounds(p.series.iter().flat_map(|s| s.x.iter().copied()));
+    let by = bounds(p.series.iter().flat_map(|s| {
+        let upper: &[f64] = if let Style::Band(hi) = s.style { hi } else { &[] };
+        s.y.iter().chain(upper).copied()
+    }));
+    let mut chart = ChartBuilder::on(&area)
+        .margin(8)
+        .x_label_area_size(36)
+        .y_label_area_size(70)
+        .build_cartesian_2d(bx.0..bx.1, by.0..by.1)
+        .map_err(|e| e.to_string())?;
+    let (fx, fy) = (ticks(bx, 6), ticks(by, 6));
+    chart
+        .configure_mesh()
+        .x_desc(p.x_label)
+        .y_desc(p.y_label)
+        .label_style(("sans-serif", 12))
+        .x_labels(6)
+        .y_labels(6)
+        .x_label_formatter(&|v| fx(*v))
+        .y_label_formatter(&|v| fy(*v))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    let (w, h) = area.dim_in_pixel();
+    for s in &p.series {
+        let color = s.color;
+        let drawn = match s.style {
+            Style::Dots => {
                 let pts = decimate_pixels(s.x, s.y, bx, by, (w, h));
-                chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 1, color.mix(0.5).filled())))
-            } else {
+                chart
+                    .draw_series(pts.into_iter().map(|p| Circle::new(p, 1, color.mix(0.5).filled())))
+                    .map(|_| ())
+            }
+            Style::Marks => chart
+                .draw_series(
+                    s.x.iter()
+                        .zip(s.y)
+                        .filter(|(x, y)| x.is_finite() && y.is_finite())
+                        .map(|(&x, &y)| Cross::new((x, y), 4, color.stroke_width(2))),
+                )
+                .map(|_| ()),
+            Style::Band(hi) => {
+                let n = s.x.len().min(s.y.len()).min(hi.len());
+                let outline: Vec<(f64, f64)> = (0..n)
+                    .map(|i| (s.x[i], s.y[i]))
+                    .chain((0..n).rev().map(|i| (s.x[i], hi[i])))
+                    .filter(|p| p.0.is_finite() && p.1.is_finite())
+                    .collect();
+                chart
+                    .draw_series(std::iter::once(Polygon::new(outline, color.mix(0.25).filled())))
+                    .map(|_| ())
+            }
+            Style::Line | Style::Dashed => {
+                let pts = if p.monotone_x {
+                    decimate_columns(s.x, s.y, bx.0, bx.1, w as usize)
+                } else {
+                    decimate_pixels(s.x, s.y, bx, by, (w, h))
+                };
                 // A non-finite value breaks the line (separate pieces of one series).
                 let pieces: Vec<Vec<(f64, f64)>> = pts
                     .split(|p| !(p.0.is_finite() && p.1.is_finite()))
                     .filter(|r| !r.is_empty())
                     .map(|r| r.to_vec())
                     .collect();
-                chart.draw_series(
-                    pieces.into_iter().map(|piece| PathElement::new(piece, color.stroke_width(1))),
-                )
-            };
-            drawn
-                .map_err(|e| e.to_string())?
-                .label(s.label)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color));
+                if matches!(s.style, Style::Dashed) {
+                    chart
+                        .draw_series(
+                            pieces
+                                .into_iter()
+                                .map(|piece| DashedPathElement::new(piece, 6, 4, color.stroke_width(1))),
+                        )
+                        .map(|_| ())
+                } else {
+                    chart
+                        .draw_series(
+                            pieces.into_iter().map(|piece| PathElement::new(piece, color.stroke_width(1))),
+                        )
+                        .map(|_| ())
+                }
+            }
+        };
+        drawn.map_err(|e| e.to_string())?;
+    }
+    Ok(())
+}
+
+/// Pixel width of a key entry: its swatch and its label.
+fn key_width(s: &Series) -> u32 {
+    34 + 7 * s.label.chars().count() as u32
+}
+
+/// The key's entries in rows that fit `width` pixels.
+fn key_rows<'s, 'a>(keyed: &[&'s Series<'a>], width: u32) -> Vec<Vec<&'s Series<'a>>> {
+    let mut rows: Vec<Vec<&Series>> = vec![Vec::new()];
+    let mut used = 70;
+    for s in keyed {
+        let w = key_width(s);
+        if used + w > width && !rows.last().expect("a row").is_empty() {
+            rows.push(Vec::new());
+            used = 70;
         }
-        if p.series.len() > 1 {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 12))
-                .draw()
-                .map_err(|e| e.to_string())?;
+        used += w;
+        rows.last_mut().expect("a row").push(s);
+    }
+    rows
+}
+
+/// The key: each series' swatch (its line, dots, crosses or band) and label.
+fn draw_key(
+    area: &DrawingArea<BitMapBackend, plotters::coord::Shift>,
+    keyed: &[&Series],
+) -> std::result::Result<(), String> {
+    let err = |e: DrawingAreaErrorKind<_>| e.to_string();
+    for (r, row) in key_rows(keyed, area.dim_in_pixel().0).iter().enumerate() {
+        let y = 12 + 18 * r as i32;
+        let mut x = 70;
+        for s in row {
+            let c = s.color;
+            match s.style {
+                Style::Line => {
+                    area.draw(&PathElement::new(vec![(x, y), (x + 22, y)], c.stroke_width(2))).map_err(err)?
+                }
+                Style::Dashed => area
+                    .draw(&DashedPathElement::new(vec![(x, y), (x + 22, y)], 6, 4, c.stroke_width(2)))
+                    .map_err(err)?,
+                Style::Dots => area.draw(&Circle::new((x + 11, y), 2, c.filled())).map_err(err)?,
+                Style::Marks => area.draw(&Cross::new((x + 11, y), 4, c.stroke_width(2))).map_err(err)?,
+                Style::Band(_) => area
+                    .draw(&Rectangle::new([(x, y - 5), (x + 22, y + 5)], c.mix(0.25).filled()))
+                    .map_err(err)?,
+            }
+            area.draw(&Text::new(s.label.to_string(), (x + 28, y - 7), ("sans-serif", 12))).map_err(err)?;
+            x += key_width(s) as i32;
         }
     }
     Ok(())
 }
 
+/// A tick label formatter for `n` ticks over `range` that resolves it: enough decimals
+/// that neighbouring ticks differ (a range of 1e-5 m about 0.3 m reads 0.300002, not
+/// 0.3 three times), no more; scientific notation far from unity; 0 for zero.
+pub fn ticks((lo, hi): (f64, f64), n: usize) -> impl Fn(f64) -> String {
+    let step = ((hi - lo) / n.max(1) as f64).abs().max(f64::MIN_POSITIVE);
+    let top = lo.abs().max(hi.abs());
+    let sci = top >= 1e5 || (top < 1e-3 && top > 0.0);
+    let decimals = (-step.log10()).ceil().clamp(0.0, 12.0) as usize;
+    let mantissa = (top.log10().floor() - step.log10().floor()).clamp(0.0, 12.0) as usize;
+    move |v: f64| {
+        if v.abs() < 1e-9 * step.max(top) || v.abs() < 0.01 * step {
+            "0".to_string()
+        } else if sci {
+            format!("{v:.mantissa$e}")
+        } else {
+            format!("{v:.decimals$}")
+        }
+    }
+}
+
 /// The figure of a simulated belt run: time histories (the paper's Fig. 10) beside the
-/// phase planes (its Fig. 9) and the friction force against relative velocity.
-pub fn belt_run_figure(path: &Path, tr: &BeltTrajectory, v_b: f64, title: &str) -> Result<()> {
+/// phase planes (its Fig. 9) and the friction force against relative velocity. A
+/// `dimensionless` run (the paper's form: lengths in L, time in 1/omega, forces in
+/// k2 L) is labelled without SI units.
+pub fn belt_run_figure(
+    path: &Path,
+    tr: &BeltTrajectory,
+    v_b: f64,
+    title: &str,
+    dimensionless: bool,
+) -> Result<()> {
     let v_rel: Vec<f64> = tr.v.iter().map(|v| v - v_b).collect();
     let t_char = neg(&tr.f);
+    let l: [&str; 7] = if dimensionless {
+        ["t [-]", "x [-]", "v [-]", "phi [rad]", "w [-]", "v_rel [-]", "T = -F [-]"]
+    } else {
+        ["t [s]", "x [m]", "v [m/s]", "phi [rad]", "w [m/s]", "v_rel [m/s]", "T = -F [N]"]
+    };
     let panels = vec![
-        panel("block displacement", "t [s]", "x [m]", Series::line(&tr.t, &tr.x, SIMULATED, "x"), true),
-        panel("block phase plane", "x [m]", "v [m/s]", Series::line(&tr.x, &tr.v, SIMULATED, "v"), false),
-        panel("block velocity", "t [s]", "v [m/s]", Series::line(&tr.t, &tr.v, SIMULATED, "v"), true),
-        panel(
-            "angle-body phase plane",
-            "phi [rad]",
-            "w [m/s]",
-            Series::line(&tr.phi, &tr.w, SIMULATED, "w"),
-            false,
-        ),
-        panel(
-            "angle-body rotation",
-            "t [s]",
-            "phi [rad]",
-            Series::line(&tr.t, &tr.phi, SIMULATED, "phi"),
-            true,
-        ),
-        panel(
-            "friction characteristic",
-            "v_rel [m/s]",
-            "T = -F [N]",
-            Series::line(&v_rel, &t_char, SIMULATED, "T"),
-            false,
-        ),
+        panel("block displacement", l[0], l[1], Series::line(&tr.t, &tr.x, SIMULATED, "x"), true),
+        panel("block phase plane", l[1], l[2], Series::line(&tr.x, &tr.v, SIMULATED, "v"), false),
+        panel("block velocity", l[0], l[2], Series::line(&tr.t, &tr.v, SIMULATED, "v"), true),
+        panel("angle-body phase plane", l[3], l[4], Series::line(&tr.phi, &tr.w, SIMULATED, "w"), false),
+        panel("angle-body rotation", l[0], l[3], Series::line(&tr.t, &tr.phi, SIMULATED, "phi"), true),
+        panel("friction characteristic", l[5], l[6], Series::line(&v_rel, &t_char, SIMULATED, "T"), false),
     ];
     draw_panels(path, 3, 2, title, &panels)
 }
@@ -357,5 +525,24 @@ mod tests {
         let min = d.iter().map(|p| p.1).fold(f64::MAX, f64::min);
         assert_eq!(max, 7.0);
         assert!((min + 1.0).abs() < 1e-6);
+    }
+
+    /// Tick labels tell neighbouring ticks apart and no more; zero reads 0.
+    #[test]
+    fn tick_labels_resolve_their_range() {
+        let f = ticks((0.3, 0.30001), 6);
+        let labels: Vec<String> = (0..6).map(|k| f(0.3 + 2e-6 * k as f64)).collect();
+        let mut unique = labels.clone();
+        unique.dedup();
+        assert_eq!(unique.len(), 6, "{labels:?}");
+        assert_eq!(f(0.300004), "0.300004");
+        let f = ticks((-3.4e-5, 1.1e-5), 6);
+        assert_eq!(f(-2e-5), "-2.0e-5");
+        assert_eq!(f(-6.8e-21), "0");
+        let f = ticks((-0.01, 0.026), 6);
+        assert_eq!(f(0.02), "0.020");
+        assert_eq!(f(0.0), "0");
+        let f = ticks((0.0, 5000.0), 6);
+        assert_eq!(f(2000.0), "2000");
     }
 }

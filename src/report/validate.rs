@@ -85,6 +85,11 @@ pub fn summary(sc: &Scored, model_path: &Path) -> serde_json::Value {
     })
 }
 
+/// The model scored, named by its file.
+fn model_label(path: &Path) -> String {
+    path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned())
+}
+
 fn model_of(sc: &Scored) -> Model {
     match sc {
         Scored::Belt(b) => Model::Belt(b.model.clone()),
@@ -100,16 +105,21 @@ pub fn write(mut folder: Folder, sc: &Scored, model_path: &Path) -> Result<Writt
     let mut figures = Vec::new();
     match sc {
         Scored::Belt(b) => {
-            figures.push(super::identify::friction_curve(&out, &b.signals, &b.model)?);
-            figures.push(super::identify::residual_panels(&out, &b.signals, &b.model, None)?);
+            let label = model_label(model_path);
+            let at = |_: &[f64]| b.model.clone();
+            let fitted =
+                super::belt::Fitted { model: &b.model, label: &label, theta: &[], cov: None, model_at: &at };
+            figures.push(super::belt::friction_curve(&out, &b.signals, &fitted)?);
+            figures.push(super::belt::residual_panels(&out, &b.signals, (&b.model, &label), None)?);
             for (s, v) in b.signals.iter().zip(&b.validations) {
-                figures.push(super::identify::time_figure(&out, s, v)?);
-                figures.push(super::identify::phase_figure(&out, s, v)?);
+                figures.push(super::belt::time_figure(&out, s, v, &label)?);
+                figures.push(super::belt::phase_figure(&out, s, v, &label)?);
             }
         }
         Scored::DrivenMass(d) => {
             for (k, s) in d.signals.iter().enumerate() {
                 figures.push(super::driven::force_figure(&out, s, &d.model, None)?);
+                figures.push(out.join(format!("residual_{}.png", s.name)));
                 if let Some(l) = d.loops.get(k) {
                     figures.push(super::driven::loop_figure(&out, s, l, None)?);
                 }
