@@ -95,7 +95,17 @@ fn synthetic(model: &DrivenModel, name: &str) -> PathBuf {
     let qg = table.column("qg").unwrap();
     let c = rig.controller.as_ref().unwrap();
     let gain = rig.channels.u.scale;
-    let lp = Loop { kp: c.kp, kv: c.kv, limit: c.limit, gain, bias: 0.0, reference: qg, t0: 0.0, dt: 1e-3 };
+    let lp = Loop {
+        kp: c.kp,
+        kv: c.kv,
+        limit: c.limit,
+        gain,
+        bias: 0.0,
+        reference: qg,
+        added: None,
+        t0: 0.0,
+        dt: 1e-3,
+    };
     let run = sim::simulate_closed_loop(model, &lp, 0.0, 0.0, &frictionid::identify::sim_settings()).unwrap();
     let step = 5e-8;
     let mut csv = String::from("t,qm,qg,vir\n");
@@ -113,6 +123,93 @@ fn synthetic(model: &DrivenModel, name: &str) -> PathBuf {
     let path = dir.join(format!("{name}.csv"));
     std::fs::write(&path, csv).unwrap();
     path
+}
+
+/// Force pulses the controller does not make, added after its saturation (the EMPS
+/// benchmark's pulses data): 40 N for 50 ms every 2 s, alternating in sign [N].
+fn pulses(n: usize) -> Vec<f64> {
+    (0..n)
+        .map(|i| {
+            let t = i as f64 * 1e-3;
+            let k = (t / 2.0).floor();
+            if t - 2.0 * k < 0.05 && k >= 1.0 {
+                if k as i64 % 2 == 0 {
+                    40.0
+                } else {
+                    -40.0
+                }
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
+/// A recording with the pulses added to the loop: the rig file's `added` channel puts
+/// them into the closed-loop validation, which then tracks the recording to its encoder
+/// step; without the channel the same loop misses each pulse's kick. The identified
+/// friction is the same either way (the force fit reads the total force).
+#[test]
+fn an_added_input_enters_the_closed_loop() {
+    let model = base_truth();
+    let rig = emps_rig();
+    let table = frictionid::io::read_table(&root().join("fixtures/emps/emps_estimation.csv")).unwrap();
+    let qg = table.column("qg").unwrap();
+    let added = pulses(qg.len());
+    let c = rig.controller.as_ref().unwrap();
+    let gain = rig.channels.u.scale;
+    let lp = Loop {
+        kp: c.kp,
+        kv: c.kv,
+        limit: c.limit,
+        gain,
+        bias: 0.0,
+        reference: qg,
+        added: Some(&added),
+        t0: 0.0,
+        dt: 1e-3,
+    };
+    let run_ =
+        sim::simulate_closed_loop(&model, &lp, 0.0, 0.0, &frictionid::identify::sim_settings()).unwrap();
+    let step = 5e-8;
+    let mut csv = String::from("t,qm,qg,vir,pulse\n");
+    for (i, g) in qg.iter().enumerate() {
+        let q = (run_.q[i] / step).round() * step;
+        csv.push_str(&format!("{},{},{},{},{}\n", i as f64 * 1e-3, q, g, run_.u[i] / gain, added[i]));
+    }
+    let dir = std::env::temp_dir().join(format!("frictionid_added_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let rec = dir.join("pulses.csv");
+    std::fs::write(&rec, csv).unwrap();
+    let text = std::fs::read_to_string(root().join("fixtures/emps/emps_rig.toml")).unwrap();
+    let with = text.replace("[channels]\n", "[channels]\nadded = { column = \"pulse\" }\n");
+    let with = parse_driven_rig(&with, "with_added.toml").unwrap();
+    let (a, b) = (
+        identify_driven(std::slice::from_ref(&rec), &with, false, &mut |_| {}).unwrap(),
+        identify_driven(std::slice::from_ref(&rec), &rig, false, &mut |_| {}).unwrap(),
+    );
+    let (la, lb) = (&a.base_loops[0], &b.base_loops[0]);
+    eprintln!(
+        "closed loop with the added channel: fit {:.5} %, position error {:.4} %; without: fit {:.5} %, position error {:.4} %",
+        la.fit_percent, la.relative_error_percent, lb.fit_percent, lb.relative_error_percent
+    );
+    assert!(la.relative_error_percent < 0.2 * lb.relative_error_percent, "with {la:?}\nwithout {lb:?}");
+    assert!(
+        100.0 - la.fit_percent < 0.2 * (100.0 - lb.fit_percent),
+        "with {} %, without {} %",
+        la.fit_percent,
+        lb.fit_percent
+    );
+    for k in 0..a.base.theta.len() {
+        assert_eq!(a.base.theta[k], b.base.theta[k], "{}", a.base.names[k]);
+    }
+    // A misspelt column in the channel is refused by name.
+    let bad = text.replace("[channels]\n", "[channels]\nadded = { column = \"pulses\" }\n");
+    let bad = parse_driven_rig(&bad, "bad.toml").unwrap();
+    let Err(e) = identify_driven(std::slice::from_ref(&rec), &bad, false, &mut |_| {}) else {
+        panic!("accepted")
+    };
+    assert!(e.to_string().contains("pulses"), "{e}");
 }
 
 fn base_truth() -> DrivenModel {

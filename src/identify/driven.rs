@@ -41,6 +41,8 @@ pub struct Processed {
     pub qdd: Vec<f64>,
     pub u: Vec<f64>,
     pub reference: Option<Vec<f64>>,
+    /// The force added after the controller's saturation (the rig file's `added`).
+    pub added: Option<Vec<f64>>,
     pub cutoff: f64,
     pub cutoff_from_floor: bool,
     /// Samples cut at each end before the fit: five periods of the cutoff, where the
@@ -159,6 +161,7 @@ pub fn process(rec: &DrivenRecording, rig: &DrivenRigFile) -> Result<Processed> 
         qdd,
         u: rec.u.clone(),
         reference: rec.reference.clone(),
+        added: rec.added.clone(),
         cutoff,
         cutoff_from_floor: from_floor,
         border,
@@ -539,6 +542,7 @@ pub fn closed_loop(
         gain: u.scale,
         bias: u.offset,
         reference,
+        added: s.added.as_deref(),
         t0: s.t0,
         dt: s.dt,
     };

@@ -23,6 +23,10 @@ pub struct DrivenChannels {
     pub u: Channel,
     /// The controller's reference position [m], for the closed-loop simulation.
     pub reference: Option<Channel>,
+    /// A recorded force [N] added to the controller's output after its saturation, which
+    /// the controller does not make (the EMPS benchmark's force pulses): the closed loop
+    /// adds it too. `u` is the total force the mass felt.
+    pub added: Option<Channel>,
 }
 
 fn default_t() -> Channel {
@@ -110,8 +114,13 @@ pub fn parse_driven_rig(text: &str, file: &str) -> std::result::Result<DrivenRig
     let f: DrivenRigText = tomlfile::parse(text, file)?;
     let mut c = Checks::default();
     let ch = &f.channels;
-    let named =
-        [("t", Some(&ch.t)), ("q", Some(&ch.q)), ("u", Some(&ch.u)), ("reference", ch.reference.as_ref())];
+    let named = [
+        ("t", Some(&ch.t)),
+        ("q", Some(&ch.q)),
+        ("u", Some(&ch.u)),
+        ("reference", ch.reference.as_ref()),
+        ("added", ch.added.as_ref()),
+    ];
     for (name, chan) in named {
         if let Some(chan) = chan {
             c.add(&format!("channels.{name}.scale"), chan.scale, (|v| v != 0.0, "must not be zero"));
@@ -163,15 +172,19 @@ pub struct DrivenRecording {
     pub q: Vec<f64>,
     pub u: Vec<f64>,
     pub reference: Option<Vec<f64>>,
+    /// The force added after the controller's saturation [N] (the `added` channel).
+    pub added: Option<Vec<f64>>,
 }
 
 pub fn load_driven_recording(path: &Path, rig: &DrivenRigFile) -> Result<DrivenRecording> {
     let ch = &rig.channels;
     let mut wanted = vec![&ch.q, &ch.u];
     wanted.extend(ch.reference.as_ref());
+    wanted.extend(ch.added.as_ref());
     let (file, t0, dt, mut cols) = load_channels(path, &ch.t, &wanted, &rig.sampling)?;
+    let added = if ch.added.is_some() { cols.pop() } else { None };
     let reference = if ch.reference.is_some() { cols.pop() } else { None };
     let u = cols.pop().expect("two channels");
     let q = cols.pop().expect("two channels");
-    Ok(DrivenRecording { name: stem(path), file, t0, dt, q, u, reference })
+    Ok(DrivenRecording { name: stem(path), file, t0, dt, q, u, reference, added })
 }

@@ -58,7 +58,8 @@ impl Drive {
 /// A sampled position loop around the mass (the EMPS benchmark's controller): at each
 /// sample `k`, `c = sat(kv (kp (reference[k] - q[k]) - q'[k]), limit)` with `q'` the
 /// difference over one sample of the position averaged over two, and the force
-/// `u = gain c + bias` held until the next sample.
+/// `u = gain c + bias + added[k]` held until the next sample: `added` a recorded force
+/// the controller does not make, applied after its saturation.
 #[derive(Clone, Debug)]
 pub struct Loop<'a> {
     pub kp: f64,
@@ -67,6 +68,7 @@ pub struct Loop<'a> {
     pub gain: f64,
     pub bias: f64,
     pub reference: &'a [f64],
+    pub added: Option<&'a [f64]>,
     pub t0: f64,
     pub dt: f64,
 }
@@ -80,7 +82,8 @@ impl Loop<'_> {
         let avg = |i: isize| 0.5 * (at(i) + at(i - 1));
         let qd = (avg(k) - avg(k - 1)) / self.dt;
         let c = self.kv * (self.kp * (self.reference[k as usize] - at(k)) - qd);
-        self.gain * c.clamp(-self.limit, self.limit) + self.bias
+        let added = self.added.and_then(|a| a.get(k as usize)).copied().unwrap_or(0.0);
+        self.gain * c.clamp(-self.limit, self.limit) + self.bias + added
     }
 }
 
