@@ -88,11 +88,14 @@ fn emps_diagnosis_finds_asymmetry_and_lowers_every_error() {
 
 /// A closed-loop recording of `model` under the EMPS controller and reference, written
 /// as CSV with the EMPS columns: the position read by an encoder of the EMPS's
-/// resolution (5e-8 m, the step of its recorded `qm`), the reference and the voltage.
-fn synthetic(model: &DrivenModel, name: &str) -> PathBuf {
+/// resolution (5e-8 m, the step of its recorded `qm`), the reference and the voltage;
+/// with `added` (a force applied after the controller's saturation), also a `pulse`
+/// column of it.
+fn synthetic_with(model: &DrivenModel, name: &str, added: Option<&dyn Fn(usize) -> Vec<f64>>) -> PathBuf {
     let rig = emps_rig();
     let table = frictionid::io::read_table(&root().join("fixtures/emps/emps_estimation.csv")).unwrap();
     let qg = table.column("qg").unwrap();
+    let added = added.map(|f| f(qg.len()));
     let c = rig.controller.as_ref().unwrap();
     let gain = rig.channels.u.scale;
     let lp = Loop {
@@ -102,16 +105,17 @@ fn synthetic(model: &DrivenModel, name: &str) -> PathBuf {
         gain,
         bias: 0.0,
         reference: qg,
-        added: None,
+        added: added.as_deref(),
         t0: 0.0,
         dt: 1e-3,
     };
     let run = sim::simulate_closed_loop(model, &lp, 0.0, 0.0, &frictionid::identify::sim_settings()).unwrap();
     let step = 5e-8;
-    let mut csv = String::from("t,qm,qg,vir\n");
+    let mut csv = String::from(if added.is_some() { "t,qm,qg,vir,pulse\n" } else { "t,qm,qg,vir\n" });
     for (i, g) in qg.iter().enumerate() {
+        let extra = added.as_ref().map_or(String::new(), |a| format!(",{}", a[i]));
         csv.push_str(&format!(
-            "{},{},{},{}\n",
+            "{},{},{},{}{extra}\n",
             i as f64 * 1e-3,
             (run.q[i] / step).round() * step,
             g,
@@ -123,6 +127,10 @@ fn synthetic(model: &DrivenModel, name: &str) -> PathBuf {
     let path = dir.join(format!("{name}.csv"));
     std::fs::write(&path, csv).unwrap();
     path
+}
+
+fn synthetic(model: &DrivenModel, name: &str) -> PathBuf {
+    synthetic_with(model, name, None)
 }
 
 /// Force pulses the controller does not make, added after its saturation (the EMPS
@@ -151,36 +159,8 @@ fn pulses(n: usize) -> Vec<f64> {
 /// friction is the same either way (the force fit reads the total force).
 #[test]
 fn an_added_input_enters_the_closed_loop() {
-    let model = base_truth();
     let rig = emps_rig();
-    let table = frictionid::io::read_table(&root().join("fixtures/emps/emps_estimation.csv")).unwrap();
-    let qg = table.column("qg").unwrap();
-    let added = pulses(qg.len());
-    let c = rig.controller.as_ref().unwrap();
-    let gain = rig.channels.u.scale;
-    let lp = Loop {
-        kp: c.kp,
-        kv: c.kv,
-        limit: c.limit,
-        gain,
-        bias: 0.0,
-        reference: qg,
-        added: Some(&added),
-        t0: 0.0,
-        dt: 1e-3,
-    };
-    let run_ =
-        sim::simulate_closed_loop(&model, &lp, 0.0, 0.0, &frictionid::identify::sim_settings()).unwrap();
-    let step = 5e-8;
-    let mut csv = String::from("t,qm,qg,vir,pulse\n");
-    for (i, g) in qg.iter().enumerate() {
-        let q = (run_.q[i] / step).round() * step;
-        csv.push_str(&format!("{},{},{},{},{}\n", i as f64 * 1e-3, q, g, run_.u[i] / gain, added[i]));
-    }
-    let dir = std::env::temp_dir().join(format!("frictionid_added_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let rec = dir.join("pulses.csv");
-    std::fs::write(&rec, csv).unwrap();
+    let rec = synthetic_with(&base_truth(), "pulses", Some(&pulses));
     let text = std::fs::read_to_string(root().join("fixtures/emps/emps_rig.toml")).unwrap();
     let with = text.replace("[channels]\n", "[channels]\nadded = { column = \"pulse\" }\n");
     let with = parse_driven_rig(&with, "with_added.toml").unwrap();
