@@ -167,15 +167,46 @@ impl Output {
 fn with_spinner<T>(out: &Output, f: impl FnOnce(&mut dyn FnMut(&str)) -> T) -> T {
     let bar = if out.quiet || out.verbose { None } else { spinner() };
     let start = std::time::Instant::now();
-    let r = f(&mut |stage: &str| {
-        if let Some(b) = &bar {
-            b.set_message(stage.to_string());
-        } else if out.verbose {
-            eprintln!("[{:7.2} s] {stage}", start.elapsed().as_secs_f64());
-        } else if !out.quiet {
-            eprintln!("{stage}");
+    // On a terminal the line names the stage and, while a fit runs, its iteration, its
+    // cost and the stage's time, refreshed by a watcher thread.
+    let stage = std::sync::Arc::new(std::sync::Mutex::new((String::new(), std::time::Instant::now())));
+    let done = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let watcher = bar.clone().map(|b| {
+        let (stage, done) = (stage.clone(), done.clone());
+        std::thread::spawn(move || {
+            while !done.load(std::sync::atomic::Ordering::Relaxed) {
+                if let Ok(s) = stage.lock() {
+                    let fit = frictionid::solver::progress::last().map_or(String::new(), |p| {
+                        format!(": iteration {}, cost {:.4} per sample", p.iteration, p.cost_per_sample)
+                    });
+                    b.set_message(format!("{}{fit} ({:.0} s)", s.0, s.1.elapsed().as_secs_f64()));
+                }
+                std::thread::sleep(std::time::Duration::from_millis(200));
+            }
+        })
+    });
+    let r = f(&mut |name: &str| {
+        let fit = frictionid::solver::progress::last();
+        frictionid::solver::progress::clear();
+        if let Ok(mut s) = stage.lock() {
+            *s = (name.to_string(), std::time::Instant::now());
+        }
+        if bar.is_none() && out.verbose {
+            if let Some(p) = fit {
+                eprintln!(
+                    "          (its last fit step: iteration {}, cost {:.4} per sample)",
+                    p.iteration, p.cost_per_sample
+                );
+            }
+            eprintln!("[{:7.2} s] {name}", start.elapsed().as_secs_f64());
+        } else if bar.is_none() && !out.quiet {
+            eprintln!("{name}");
         }
     });
+    done.store(true, std::sync::atomic::Ordering::Relaxed);
+    if let Some(w) = watcher {
+        let _ = w.join();
+    }
     if let Some(b) = bar {
         b.finish_and_clear();
     }

@@ -242,7 +242,7 @@ pub fn fit(obs: &[Obs], prior: &Params) -> Result<Fit, String> {
     }
     let problem = Problem { obs, free: free.clone(), fixed: start };
     let z0 = DVector::from_iterator(free.len(), free.iter().map(|&i| start[i].max(1e-12).ln()));
-    let res = Executor::new(problem, LevenbergMarquardt::new())
+    let res = Executor::new(problem, LevenbergMarquardt::new().reporting())
         .configure(|s| s.param(z0).max_iters(500))
         .run()
         .map_err(|e| format!("the fit failed: {e}"))?;

@@ -366,8 +366,11 @@ pub(crate) fn fit_output_error(
         prefix,
         reused: std::sync::atomic::AtomicUsize::new(0),
     };
-    let mut solver =
-        LevenbergMarquardt::new().with_ftol(until.ftol).and_then(|s| s.with_atol(OUTER_ATOL)).expect("valid");
+    let mut solver = LevenbergMarquardt::new()
+        .reporting()
+        .with_ftol(until.ftol)
+        .and_then(|s| s.with_atol(OUTER_ATOL))
+        .expect("valid");
     if let Some(stop) = until.stop.clone() {
         let (theta, free, transform) =
             (outer.space.theta.clone(), outer.space.free.clone(), outer.space.transform.clone());

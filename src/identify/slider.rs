@@ -769,6 +769,10 @@ pub fn output_error(p: &Processed, ev: &[Event], start: &KineticLaw) -> Option<L
                     q = trial;
                     r = rt;
                     c = ct;
+                    crate::solver::progress::record(crate::solver::progress::Step {
+                        iteration: iterations as u64,
+                        cost_per_sample: c / n.max(1) as f64,
+                    });
                     lambda = (lambda / 3.0).max(1e-12);
                     improved = true;
                     break;

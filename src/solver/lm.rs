@@ -65,6 +65,8 @@ pub struct LevenbergMarquardt {
     converged: Option<&'static str>,
     /// The caller's test of an accepted point: true ends the fit there.
     stop: Option<Stop>,
+    /// Whether each accepted step goes to [`super::progress`] (the fits a user waits for).
+    reporting: bool,
 }
 
 /// A test of the parameters after each accepted step, ending the fit when it holds (a
@@ -98,7 +100,13 @@ impl LevenbergMarquardt {
             nu: 2.0,
             converged: None,
             stop: None,
+            reporting: false,
         }
+    }
+    /// Report each accepted step to [`super::progress`].
+    pub fn reporting(mut self) -> Self {
+        self.reporting = true;
+        self
     }
     /// Relative cost decrease below which the fit has converged, in (0, 1).
     pub fn with_ftol(mut self, ftol: f64) -> Result<Self, Error> {
@@ -272,6 +280,12 @@ where
                 if self.stop.as_ref().is_some_and(|s| (s.0)(&p_new)) {
                     self.converged = Some("stopped");
                 }
+                if self.reporting {
+                    super::progress::record(super::progress::Step {
+                        iteration: state.get_iter() + 1,
+                        cost_per_sample: 2.0 * cost_new / r_new.len().max(1) as f64,
+                    });
+                }
                 return Ok((state.param(p_new).residuals(r_new).cost(cost_new), None));
             }
             self.lambda *= self.nu;
@@ -349,6 +363,19 @@ mod tests {
         // Near the minimum the cost falls quadratically: what is left is below the last gain.
         assert!(loose.state.get_best_cost() < 1e-6, "{}", loose.state.get_best_cost());
         assert!(LevenbergMarquardt::new().with_atol(-1.0).is_err());
+    }
+
+    /// A reporting fit leaves its accepted steps for the progress line: the last one
+    /// is the fit's end, its cost the mean squared residual there.
+    #[test]
+    fn a_reporting_fit_leaves_its_steps() {
+        let res = Executor::new(Rosenbrock, LevenbergMarquardt::new().reporting())
+            .configure(|s| s.param(DVector::from_vec(vec![-1.2, 1.0])).max_iters(200))
+            .run()
+            .unwrap();
+        let last = super::super::progress::last().expect("a step recorded");
+        assert!(last.iteration >= 1 && last.iteration <= res.state.get_iter(), "{last:?}");
+        assert!(last.cost_per_sample < 1e-12, "{last:?}");
     }
 
     /// A stop test ends the fit at the first accepted point where it holds.

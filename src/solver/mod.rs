@@ -1,3 +1,5 @@
-//! Nonlinear least squares shared by every fitting stage.
+//! Nonlinear least squares shared by every fitting stage, and what they report while
+//! they run.
 
 pub mod lm;
+pub mod progress;
