@@ -102,6 +102,13 @@ fn terminal(id: &DrivenIdentified) -> Vec<String> {
 }
 
 pub fn summary(id: &DrivenIdentified) -> serde_json::Value {
+    let mut v = fields(id);
+    super::summary::stamp(&mut v, "identify");
+    v
+}
+
+/// The summary's fields, before [`super::summary::stamp`].
+fn fields(id: &DrivenIdentified) -> serde_json::Value {
     let d = id.diagnosis.as_ref();
     json!({
         "kind": "driven_mass",

@@ -7,6 +7,7 @@ use crate::identify::{belt_model, named};
 use crate::io::model_file::to_toml;
 use crate::pipeline::belt::Identified;
 use serde_json::json;
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -168,96 +169,190 @@ impl Measures {
     }
 }
 
-fn model_json(fit: &Fit, m: &Measures) -> serde_json::Value {
-    let stderr: serde_json::Map<String, serde_json::Value> = NAMES
-        .iter()
-        .zip(fit.stderr)
-        .map(|(k, s)| (k.to_string(), if s.is_finite() { json!(s) } else { json!(null) }))
-        .collect();
-    let mut j = m.to_json();
-    j["params"] = json!(named(&fit.params));
-    j["stderr"] = json!(stderr);
-    j["identified"] = json!(NAMES
-        .iter()
-        .zip(fit.identified)
-        .map(|(k, i)| (k.to_string(), json!(i)))
-        .collect::<serde_json::Map<_, _>>());
-    j
+/// Standard errors as summary.json holds them: null where none is given.
+fn given(s: f64) -> Option<f64> {
+    s.is_finite().then_some(s)
 }
 
-/// The augmented model: base and effect parameters, and the same measures.
-fn augmented_json(a: &crate::diagnose::Augmented, m: &Measures) -> serde_json::Value {
+/// One model in summary.json: its error measures, parameters and standard errors.
+#[derive(serde::Serialize)]
+struct ModelEntry<'a> {
+    #[serde(flatten)]
+    measures: &'a Measures,
+    params: BTreeMap<String, f64>,
+    stderr: BTreeMap<String, Option<f64>>,
+    /// Whether the data identify each base parameter (the base model only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    identified: Option<BTreeMap<String, bool>>,
+    /// The effect added (the augmented model only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    effect: Option<String>,
+}
+
+fn base_entry<'a>(fit: &Fit, m: &'a Measures) -> ModelEntry<'a> {
+    ModelEntry {
+        measures: m,
+        params: named(&fit.params),
+        stderr: NAMES.iter().zip(fit.stderr).map(|(k, s)| (k.to_string(), given(s))).collect(),
+        identified: Some(NAMES.iter().zip(fit.identified).map(|(k, i)| (k.to_string(), i)).collect()),
+        effect: None,
+    }
+}
+
+/// The augmented model: base and effect parameters (the effect's as `effect.name`), and
+/// the same measures.
+fn augmented_entry<'a>(a: &crate::diagnose::Augmented, m: &'a Measures) -> ModelEntry<'a> {
     let mut params = named(&a.base);
-    let mut stderr: serde_json::Map<String, serde_json::Value> = NAMES
-        .iter()
-        .zip(&a.fit.stderr)
-        .map(|(k, s)| (k.to_string(), if s.is_finite() { json!(s) } else { json!(null) }))
-        .collect();
+    let mut stderr: BTreeMap<String, Option<f64>> =
+        NAMES.iter().zip(&a.fit.stderr).map(|(k, s)| (k.to_string(), given(*s))).collect();
     for (k, name) in a.names().iter().enumerate().skip(N_BASE) {
         let key = format!("{}.{name}", a.effect);
         params.insert(key.clone(), a.fit.theta[k]);
-        let s = a.fit.stderr[k];
-        stderr.insert(key, if s.is_finite() { json!(s) } else { json!(null) });
+        stderr.insert(key, given(a.fit.stderr[k]));
     }
-    let mut j = m.to_json();
-    j["params"] = json!(params);
-    j["stderr"] = json!(stderr);
-    j["effect"] = json!(a.effect);
-    j
+    ModelEntry { measures: m, params, stderr, identified: None, effect: Some(a.effect.clone()) }
 }
 
-/// The summary: the fields README.md's formats name, and what the run measured on the way.
-/// `base` and `augmented`: the measures of the base and the augmented model.
-fn summary(id: &Identified, base: &Measures, augmented: Option<&Measures>) -> serde_json::Value {
-    let base = model_json(id.final_fit(), base);
+#[derive(serde::Serialize)]
+struct DiagnosisEntry<'a> {
+    ran: bool,
+    rounds: &'a [crate::diagnose::Round],
+    /// Signatures still above the screen on the augmented model's residual.
+    left_after: Option<Vec<String>>,
+}
+
+#[derive(serde::Serialize)]
+struct EquationErrorEntry {
+    params: BTreeMap<String, f64>,
+    friction_rmse: f64,
+    chi2: f64,
+    iterations: u64,
+}
+
+#[derive(serde::Serialize)]
+struct RefinementEntry {
+    segments: usize,
+    samples: usize,
+    cost_per_sample_before: f64,
+    cost_per_sample: f64,
+    iterations: u64,
+}
+
+#[derive(serde::Serialize)]
+struct RecordingEntry<'a> {
+    name: &'a str,
+    file: &'a str,
+    v_b: f64,
+    samples: usize,
+    stick_phases: usize,
+    processing: &'a crate::identify::reconstruct::Processing,
+    validation: &'a crate::identify::validate::Validation,
+}
+
+#[derive(serde::Serialize)]
+struct Correlated {
+    a: String,
+    b: String,
+    r: f64,
+}
+
+/// summary.json of a belt-rig identify ([`super::summary::SCHEMA`]): the fields of the
+/// file contract (`base`, `augmented`, `effects`, `selected_effect`; docs/MODEL.md) and
+/// what the run measured on the way, with the unit of every quantity in `units`.
+#[derive(serde::Serialize)]
+struct BeltSummary<'a> {
+    schema: &'static str,
+    command: &'static str,
+    kind: &'static str,
+    stage: &'static str,
+    units: BTreeMap<String, &'static str>,
+    base: ModelEntry<'a>,
+    /// The base model's again where no effect was selected (the file contract).
+    augmented: ModelEntry<'a>,
+    effects: &'a [crate::diagnose::Candidate],
+    selected_effect: Option<String>,
+    diagnosis: Option<DiagnosisEntry<'a>>,
+    equation_error: EquationErrorEntry,
+    refinement: Option<RefinementEntry>,
+    recordings: Vec<RecordingEntry<'a>>,
+    warnings: &'a [String],
+    work: &'a crate::pipeline::belt::Work,
+    stability: &'a [crate::sweep::Map],
+    correlated: Vec<Correlated>,
+}
+
+/// The summary of `id`; `base` and `augmented` the measures of the base and the
+/// augmented model, `maps` the exported model's stability maps.
+fn summary(
+    id: &Identified,
+    base: &Measures,
+    augmented: Option<&Measures>,
+    maps: &[crate::sweep::Map],
+) -> serde_json::Value {
     let diag = id.diagnosis.as_ref();
-    let augmented = diag
-        .and_then(|d| d.augmented.as_ref())
-        .zip(augmented)
-        .map(|(a, m)| augmented_json(a, m))
-        .unwrap_or_else(|| base.clone());
-    let effects: Vec<serde_json::Value> = diag
-        .map(|d| d.rounds[0].candidates.iter().map(|c| serde_json::to_value(c).expect("json")).collect())
-        .unwrap_or_default();
-    let recordings: Vec<serde_json::Value> = id
+    let aug_entry =
+        diag.and_then(|d| d.augmented.as_ref()).zip(augmented).map(|(a, m)| augmented_entry(a, m));
+    let recordings = id
         .signals
         .iter()
         .zip(&id.validations)
-        .map(|(s, v)| {
-            json!({
-                "name": s.name, "file": s.file, "v_b": s.v_b, "samples": s.t.len(),
-                "stick_phases": s.sticks.len(), "processing": s.info, "validation": v,
-            })
+        .map(|(s, v)| RecordingEntry {
+            name: &s.name,
+            file: &s.file,
+            v_b: s.v_b,
+            samples: s.t.len(),
+            stick_phases: s.sticks.len(),
+            processing: &s.info,
+            validation: v,
         })
         .collect();
-    json!({
-        "stage": if id.refined.is_some() { "output-error" } else { "equation-error" },
-        "base": base,
-        "augmented": augmented,
-        "effects": effects,
-        "selected_effect": diag.and_then(|d| d.selected.clone()),
-        "diagnosis": diag.map(|d| json!({
-            "ran": true,
-            "rounds": d.rounds,
-            "left_after": d.rounds.get(1).map(|r| r.candidates.iter().filter(|c| c.z > crate::diagnose::Z_SCREEN).map(|c| c.name.clone()).collect::<Vec<_>>()),
-        })),
-        "equation_error": {
-            "params": named(&id.equation_error.params),
-            "friction_rmse": crate::diagnose::residuals::residuals(&belt_model(&id.rig.rig, &id.equation_error.params), &id.signals).friction_rmse,
-            "chi2": id.equation_error.chi2,
-            "iterations": id.equation_error.iterations,
+    let augmented = aug_entry.unwrap_or_else(|| base_entry(id.final_fit(), base));
+    let names = augmented.params.keys().cloned().collect::<Vec<_>>();
+    let s = BeltSummary {
+        schema: super::summary::SCHEMA,
+        command: "identify",
+        kind: "belt",
+        stage: if id.refined.is_some() { "output-error" } else { "equation-error" },
+        units: super::summary::units(names),
+        base: base_entry(id.final_fit(), base),
+        augmented,
+        effects: diag.map_or(&[][..], |d| &d.rounds[0].candidates),
+        selected_effect: diag.and_then(|d| d.selected.clone()),
+        diagnosis: diag.map(|d| DiagnosisEntry {
+            ran: true,
+            rounds: &d.rounds,
+            left_after: d.rounds.get(1).map(|r| {
+                r.candidates
+                    .iter()
+                    .filter(|c| c.z > crate::diagnose::Z_SCREEN)
+                    .map(|c| c.name.clone())
+                    .collect()
+            }),
+        }),
+        equation_error: EquationErrorEntry {
+            params: named(&id.equation_error.params),
+            friction_rmse: crate::diagnose::residuals::residuals(
+                &belt_model(&id.rig.rig, &id.equation_error.params),
+                &id.signals,
+            )
+            .friction_rmse,
+            chi2: id.equation_error.chi2,
+            iterations: id.equation_error.iterations,
         },
-        "refinement": id.refined.as_ref().map(|r| json!({
-            "segments": r.segments,
-            "samples": r.samples,
-            "cost_per_sample_before": r.cost_per_sample_before,
-            "cost_per_sample": r.cost_per_sample,
-            "iterations": r.fit.iterations,
-        })),
-        "recordings": recordings,
-        "warnings": id.warnings,
-        "work": id.work,
-    })
+        refinement: id.refined.as_ref().map(|r| RefinementEntry {
+            segments: r.segments,
+            samples: r.samples,
+            cost_per_sample_before: r.cost_per_sample_before,
+            cost_per_sample: r.cost_per_sample,
+            iterations: r.fit.iterations,
+        }),
+        recordings,
+        warnings: &id.warnings,
+        work: &id.work,
+        stability: maps,
+        correlated: correlated(id).into_iter().map(|(a, b, r)| Correlated { a, b, r }).collect(),
+    };
+    serde_json::to_value(&s).expect("the summary serialises")
 }
 
 /// Write the report into `folder` and put it in place.
@@ -286,12 +381,7 @@ pub fn write(mut folder: super::Folder, id: &Identified, maps: &[crate::sweep::M
         .as_ref()
         .and_then(|d| d.augmented.as_ref())
         .map(|a| measures(&id.signals, &a.model, &id.augmented_validations));
-    let mut summary = summary(id, &base, augmented.as_ref());
-    summary["stability"] = json!(maps);
-    summary["correlated"] = json!(correlated(id)
-        .into_iter()
-        .map(|(a, b, r)| json!({"a": a, "b": b, "r": r}))
-        .collect::<Vec<_>>());
+    let summary = summary(id, &base, augmented.as_ref(), maps);
     folder.put("summary.json", serde_json::to_string_pretty(&summary).expect("json").as_bytes())?;
     let out = folder.dir().to_path_buf();
     for f in figures(&out, id)? {

@@ -28,6 +28,7 @@ pub mod driven;
 pub mod html;
 pub mod identify;
 pub mod slider;
+pub mod summary;
 pub mod sweep;
 pub mod validate;
 

@@ -89,6 +89,13 @@ fn predicted_json(p: &Predicted) -> serde_json::Value {
 }
 
 pub fn summary(id: &SliderIdentified) -> serde_json::Value {
+    let mut v = fields(id);
+    super::summary::stamp(&mut v, "identify");
+    v
+}
+
+/// The summary's fields, before [`super::summary::stamp`].
+fn fields(id: &SliderIdentified) -> serde_json::Value {
     let p = &id.p;
     let model_json = |m: &SliderModel, e: Option<f64>| {
         let errors = id.errors;

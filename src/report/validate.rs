@@ -46,6 +46,13 @@ fn terminal(sc: &Scored) -> Vec<String> {
 }
 
 pub fn summary(sc: &Scored, model_path: &Path) -> serde_json::Value {
+    let mut v = fields(sc, model_path);
+    super::summary::stamp(&mut v, "validate");
+    v
+}
+
+/// The summary's fields, before [`super::summary::stamp`].
+fn fields(sc: &Scored, model_path: &Path) -> serde_json::Value {
     let (kind, mut base, effects, flagged, white, recordings) = match sc {
         Scored::Belt(b) => (
             "belt",
