@@ -9,6 +9,10 @@ f=fixtures/models
 "$bin" identify $f/effect_pivot_friction_noisy.csv --rig $f/si_rig.toml --out reports/effect_pivot_friction
 "$bin" simulate --preset paper --out reports/paper/run.csv
 "$bin" identify fixtures/emps/emps_estimation.csv --rig fixtures/emps/emps_rig.toml --out reports/emps
+# Force pulses added after the controller's saturation: the closed loop with the rig
+# file's added channel, and without it.
+"$bin" validate fixtures/emps/pulses_model.toml fixtures/emps/emps_pulses.csv --rig fixtures/emps/emps_pulses_rig.toml --out reports/emps_pulses
+"$bin" validate fixtures/emps/pulses_model.toml fixtures/emps/emps_pulses.csv --rig fixtures/emps/emps_rig.toml --out reports/emps_pulses_without_added
 "$bin" sweep $f/si_damped.toml --vary v_b=0.05:1.0:60 --out reports/sweep_si_damped
 "$bin" sweep $f/si_damped.toml --vary v_b=0.1:1.0:19 --vary c2=2:14:13 --out reports/sweep_si_damped_c2
 "$bin" validate reports/si/model.toml $f/effect_pivot_friction_noisy.csv --rig $f/si_rig.toml --out reports/validate_pivot

@@ -96,19 +96,8 @@ fn synthetic_with(model: &DrivenModel, name: &str, added: Option<&dyn Fn(usize) 
     let table = frictionid::io::read_table(&root().join("fixtures/emps/emps_estimation.csv")).unwrap();
     let qg = table.column("qg").unwrap();
     let added = added.map(|f| f(qg.len()));
-    let c = rig.controller.as_ref().unwrap();
     let gain = rig.channels.u.scale;
-    let lp = Loop {
-        kp: c.kp,
-        kv: c.kv,
-        limit: c.limit,
-        gain,
-        bias: 0.0,
-        reference: qg,
-        added: added.as_deref(),
-        t0: 0.0,
-        dt: 1e-3,
-    };
+    let lp = Loop::of_rig(&rig, qg, added.as_deref(), 0.0, 1e-3).unwrap();
     let run = sim::simulate_closed_loop(model, &lp, 0.0, 0.0, &frictionid::identify::sim_settings()).unwrap();
     let step = 5e-8;
     let mut csv = String::from(if added.is_some() { "t,qm,qg,vir,pulse\n" } else { "t,qm,qg,vir\n" });

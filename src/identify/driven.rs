@@ -533,19 +533,7 @@ pub fn closed_loop(
     rig: &DrivenRigFile,
     settings: &Settings,
 ) -> Option<Result<LoopScore>> {
-    let (c, reference) = (rig.controller.as_ref()?, s.reference.as_ref()?);
-    let u = &rig.channels.u;
-    let lp = Loop {
-        kp: c.kp,
-        kv: c.kv,
-        limit: c.limit,
-        gain: u.scale,
-        bias: u.offset,
-        reference,
-        added: s.added.as_deref(),
-        t0: s.t0,
-        dt: s.dt,
-    };
+    let lp = Loop::of_rig(rig, s.reference.as_ref()?, s.added.as_deref(), s.t0, s.dt)?;
     let run = match sim::simulate_closed_loop(model, &lp, s.q_raw[0], 0.0, settings) {
         Ok(r) => r,
         Err(e) => return Some(Err(input_err(&s.file, format!("closed-loop simulation: {e}")))),

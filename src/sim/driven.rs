@@ -73,7 +73,32 @@ pub struct Loop<'a> {
     pub dt: f64,
 }
 
-impl Loop<'_> {
+impl<'a> Loop<'a> {
+    /// The loop of a driven-mass rig file's `[controller]` (its output through the drive
+    /// channel's scale and offset) on `reference`, with `added` applied after the
+    /// saturation, sampled from `t0` every `dt`; `None` without a controller.
+    pub fn of_rig(
+        rig: &crate::io::driven::DrivenRigFile,
+        reference: &'a [f64],
+        added: Option<&'a [f64]>,
+        t0: f64,
+        dt: f64,
+    ) -> Option<Loop<'a>> {
+        let c = rig.controller.as_ref()?;
+        let u = &rig.channels.u;
+        Some(Loop {
+            kp: c.kp,
+            kv: c.kv,
+            limit: c.limit,
+            gain: u.scale,
+            bias: u.offset,
+            reference,
+            added,
+            t0,
+            dt,
+        })
+    }
+
     /// The force at sample `k` from the positions sampled so far (`q[..=k]`; before the
     /// first sample the position is taken as constant).
     pub fn force(&self, k: usize, q: &[f64]) -> f64 {
