@@ -267,6 +267,14 @@ pub fn score(d: &Draw, tr: &frictionid::sim::BeltTrajectory, id: &Identified) ->
         let base = frictionid::identify::belt_model(&d.model.rig, &r.fit.params);
         o.base_ratio = r.cost_of(&base, &settings) / true_cost;
         o.cost_ratio = r.cost_of(&exported, &settings) / true_cost;
+        if std::env::var_os("ZOO_COSTS").is_some() {
+            let fitted = r.cost_of(&exported, &settings);
+            eprintln!(
+                "cost per sample: exported {fitted:.6}, truth {true_cost:.6}; chi-square gap {:.2} over {} samples",
+                2.0 * r.samples as f64 * (fitted - true_cost),
+                r.samples
+            );
+        }
         o.capped = r.fit.warnings.iter().any(|w| w.about == frictionid::identify::fit::About::Capped);
     }
     let sign = if d.v_b > 0.0 { -1.0 } else { 1.0 };

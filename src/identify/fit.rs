@@ -256,7 +256,8 @@ pub fn fit(obs: &[Obs], prior: &Params) -> Result<Fit, String> {
     let chi2 = r.norm_squared() / dof;
     // The filters correlate the force over a slip phase: phases are the clusters.
     let clusters: Vec<usize> = obs.iter().map(|o| o.phase).collect();
-    let spread = Spread { residuals: r.as_slice(), clusters: &clusters, resolution: 0.0, strict: false };
+    let spread =
+        Spread { residuals: r.as_slice(), clusters: &clusters, resolution: 0.0, strict: false, widened: &[] };
     let (stderr, identified, cov) = uncertainty(&j, chi2, &spread, &free, &params, &mut warnings);
     Ok(Fit { params, stderr, identified, cov, warnings, chi2, iterations, n_obs: obs.len() })
 }
@@ -273,6 +274,8 @@ pub struct Spread<'a> {
     pub clusters: &'a [usize],
     pub resolution: f64,
     pub strict: bool,
+    /// Each parameter's widening for the cost's curvature (by index; empty: none).
+    pub widened: &'a [f64],
 }
 
 /// The covariance of a least-squares fit in its fitted coordinates, from the Jacobian `j`
@@ -346,13 +349,31 @@ pub fn uncertainty(
     }
     let free: Vec<usize> = live.iter().map(|&k| free[k]).collect();
     let j = j.select_columns(&live);
-    let Some(cov) = covariance(&j, chi2, spread) else {
+    let Some(mut cov) = covariance(&j, chi2, spread) else {
         warnings.push(Warning::new(
             About::Other,
             "the Jacobian is singular: no standard errors (parameters not identifiable)",
         ));
         return (stderr, identified, None);
     };
+    // Widened where the simulated cost is flatter than its linearization (the output
+    // error's `curvature`); a parameter two standard errors from a lower cost has none.
+    for (k, &i) in free.iter().enumerate() {
+        match spread.widened.get(i).copied().unwrap_or(1.0) {
+            w if w.is_finite() => {
+                cov.row_mut(k).scale_mut(w);
+                cov.column_mut(k).scale_mut(w);
+            }
+            _ => {
+                cov.row_mut(k).fill(f64::NAN);
+                cov.column_mut(k).fill(f64::NAN);
+                warnings.push(Warning::new(About::Other, format!(
+                    "{} has no standard error: two standard errors from the fit's end the cost is lower (the fit did not reach its optimum along it)",
+                    NAMES[i]
+                )));
+            }
+        }
+    }
     let mut real = DMatrix::from_element(9, 9, f64::NAN);
     for (a, &i) in free.iter().enumerate() {
         for (b, &k) in free.iter().enumerate() {
@@ -380,10 +401,12 @@ pub fn uncertainty(
 }
 
 /// What a user must be told of a fit's covariance `cov` of `params` (named `names`, the
-/// base's nine first): each relative standard error above a half, and t1 and t2 that
-/// the data do not separate (their logarithms' difference within two of its standard
-/// errors, or correlated beyond 0.995). With `strict` the double exponential's four
-/// constants then lose their standard errors in `stderr`; the entries nulled.
+/// base's nine first): each relative standard error above a half; a branch with two
+/// constants correlated beyond [`TIED`]; and t1 and t2 that the data do not separate
+/// (their logarithms' difference within two of its standard errors, or correlated
+/// beyond [`TIED`]). With `strict` the branch's constants (for t1 and t2, the double
+/// exponential's four) then lose their standard errors in `stderr`; returned: the
+/// entries the data do not identify (t1 and t2 acting as one).
 pub fn judge(
     cov: &DMatrix<f64>,
     params: &[f64],
@@ -401,16 +424,42 @@ pub fn judge(
             ));
         }
     }
+    // (Returned: the entries the data do not identify, t1 and t2 acting as one; a tied
+    // branch loses its standard errors but stays free in later fits.)
+    let mut tied_block = Vec::new();
+    // A branch whose constants the data tie together as tightly as two exponentials
+    // that act as one (below) is determined as a curve, not constant by constant.
+    for (branch, block) in [("T+", &POS[..]), ("T-", &NEG[..])] {
+        let r = |i: usize, k: usize| cov[(i, k)] / (cov[(i, i)] * cov[(k, k)]).sqrt();
+        let tied = block
+            .iter()
+            .flat_map(|&i| block.iter().filter(move |&&k| k > i).map(move |&k| (i, k)))
+            .filter(|&(i, k)| stderr[i].is_finite() && stderr[k].is_finite())
+            .map(|(i, k)| (i, k, r(i, k)))
+            .filter(|c| c.2.abs() > TIED)
+            .max_by(|a, b| a.2.abs().total_cmp(&b.2.abs()));
+        if let (Some((i, k, c)), true) = (tied, strict) {
+            warnings.push(Warning::new(About::Uncertainty, format!(
+                "{branch}'s constants are not determined one by one: {} and {} correlate at {c:.4} (beyond {TIED}); \
+                 {} have no standard error, the curve over the speeds reached (its band in friction.png) is what the data determine",
+                names[i], names[k], block.iter().map(|&b| names[b].as_str()).collect::<Vec<_>>().join(", ")
+            )));
+            for &b in block {
+                stderr[b] = f64::NAN;
+                tied_block.push(b);
+            }
+        }
+    }
     // Variances and covariance of ln t1 and ln t2.
     let v = |i: usize, k: usize| cov[(i, k)] / (params[i] * params[k]);
     let (c11, c22, c12) = (v(T1, T1), v(T2, T2), v(T1, T2));
-    if !(c11.is_finite() && c22.is_finite() && c12.is_finite()) {
+    if !(c11.is_finite() && c22.is_finite() && c12.is_finite()) || tied_block.contains(&T1) {
         return Vec::new();
     }
     let corr = c12 / (c11 * c22).sqrt();
     let sep = (params[T1].ln() - params[T2].ln()).abs();
     let se = (c11 + c22 - 2.0 * c12).max(0.0).sqrt();
-    if !(sep < 2.0 * se || corr.abs() > 0.995) {
+    if !(sep < 2.0 * se || corr.abs() > TIED) {
         return Vec::new();
     }
     warnings.push(Warning::new(About::Uncertainty, format!(
@@ -426,6 +475,11 @@ pub fn judge(
     }
     vec![A1, A2, T1, T2]
 }
+
+/// The correlation beyond which two constants are taken as tied: the data determine a
+/// combination of them, not each (t1 and t2 acting as one; T-'s level and a slow
+/// exponential whose speed lies beyond the speeds reached).
+pub const TIED: f64 = 0.995;
 
 /// A start from variable projection over (t1, t2, vmax_p), on at most a few thousand
 /// observations: the grid point whose linear solve fits best.
