@@ -466,8 +466,8 @@ pub(crate) fn fit_output_error(
             for (a, &i) in free.iter().enumerate() {
                 widened[i] = w[a];
             }
-            for a in 0..w.len() {
-                let f = if w[a].is_finite() { w[a] } else { f64::NAN };
+            for (a, &wa) in w.iter().enumerate() {
+                let f = if wa.is_finite() { wa } else { f64::NAN };
                 cov.row_mut(a).scale_mut(f);
                 cov.column_mut(a).scale_mut(f);
             }
