@@ -33,19 +33,25 @@ enum Command {
   frictionid simulate --preset paper -o run.csv
   frictionid simulate fixtures/models/si_pos.toml --duration 60 --rate 2000 -o run.csv --plot run.png
   frictionid simulate fixtures/models/si_pos.toml --noise-x 1e-5 --noise-phi 1e-4 --measured-only -o rec.csv
-  frictionid simulate fixtures/models/driven_sine.toml --drive u.csv -o run.csv")]
+  frictionid simulate fixtures/models/driven_sine.toml --drive u.csv -o run.csv
+
+Exit codes: 0 done, 1 bad input or a failed run, 2 bad usage.")]
     Simulate(SimulateOptions),
     /// Identify a friction model from recordings of one rig, validate it by simulation,
     /// and write a report.
     #[command(after_help = "Examples:
   frictionid identify fixtures/models/si_pos_noisy.csv fixtures/models/si_neg_noisy.csv --rig fixtures/models/si_rig.toml -o reports/si
   frictionid identify rec.csv --rig rig.toml -o out --method equation-error --no-diagnose
-  frictionid identify fixtures/emps/emps_estimation.csv --rig fixtures/emps/emps_rig.toml -o reports/emps --json")]
+  frictionid identify fixtures/emps/emps_estimation.csv --rig fixtures/emps/emps_rig.toml -o reports/emps --json
+
+Exit codes: 0 done, 1 bad input or a failed run, 2 bad usage.")]
     Identify(IdentifyOptions),
     /// Score a model file on recordings it was not fitted to: the same errors and
     /// residual tests as identify, nothing fitted.
     #[command(after_help = "Example:
-  frictionid validate reports/si/model.toml new_run.csv --rig fixtures/models/si_rig.toml -o reports/new_run")]
+  frictionid validate reports/si/model.toml new_run.csv --rig fixtures/models/si_rig.toml -o reports/new_run
+
+Exit codes: 0 done, 1 bad input or a failed run, 2 bad usage.")]
     Validate(ValidateOptions),
     /// Map where a model stick-slips, oscillates or slides steadily over one or two of
     /// its constants: each point run to its attractor, up and down the grid, beside the

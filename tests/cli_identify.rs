@@ -196,6 +196,14 @@ fn a_run_that_adds_an_effect_shows_the_model_it_exports() {
     let cannot = md.split("## What the data cannot tell").nth(1).unwrap_or("");
     let cannot = cannot.split("\n## ").next().unwrap_or("");
     assert!(!cannot.contains("t1 and t2 are not separated"), "{cannot}");
+    // The exported law as equations, the effect's value with it.
+    assert!(md.contains("    T-(u) = ") && md.contains("    T+(u) = "), "{md}");
+    let law = md
+        .lines()
+        .find(|l| l.trim_start().starts_with("with `pivot_friction`: Fp = "))
+        .expect("the effect's line");
+    let fp_law: f64 = law.rsplit("= ").next().unwrap().trim().parse().unwrap();
+    assert!((fp_law - fp).abs() < 1e-5, "{law} against {fp}");
     for name in ["friction.png", "residual.png", "effect_pivot_friction_noisy_effect.png"] {
         assert!(md.contains(&format!("]({name})")) && out.join(name).exists(), "{name}");
     }

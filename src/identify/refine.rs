@@ -76,6 +76,31 @@ pub(crate) fn free_parameters(known: [bool; 2], fastest: f64, start: &[f64]) -> 
         .collect()
 }
 
+/// With vmax_p held (`vmax_free` false) or at the fastest slip or beyond, Tmin_p is the
+/// line's value there: the slope of T+ over the speeds reached is what the data
+/// determine, and Tmin_p and vmax_p lose their standard errors, with a warning. Whether
+/// it applied.
+pub(crate) fn extrapolated_kink(
+    vmax_free: bool,
+    params: &[f64],
+    fastest: f64,
+    stderr: &mut [f64],
+    warnings: &mut Vec<Warning>,
+) -> bool {
+    if vmax_free && params[VMAX_P] < 0.99 * fastest {
+        return false;
+    }
+    for i in [TMIN_P, VMAX_P] {
+        stderr[i] = f64::NAN;
+    }
+    warnings.push(Warning::new(
+        About::Uncertainty,
+        "Tmin_p and vmax_p have no standard error: with vmax_p at the fastest slip or beyond, Tmin_p is the line's value there, \
+         and the slope of T+ over the speeds reached is what the data determine",
+    ));
+    true
+}
+
 /// The fastest slip with v_rel > 0 among the equation-error fit's samples [m/s].
 pub(crate) fn fastest_forward_slip(signals: &[Signals]) -> f64 {
     signals.iter().flat_map(|s| s.slip_samples().into_iter().map(move |i| s.v_rel[i])).fold(0.0, f64::max)
@@ -334,16 +359,11 @@ pub fn refine(
     let (mut stderr, mut identified, mut cov) = uncertainty(&j, chi2, &spread, &free, &params, &mut warnings);
     // With vmax_p held at the fastest slip, Tmin_p is the line's value there: the slope
     // is what the data determine, not the model's constant.
-    if (!free.contains(&VMAX_P) || params[VMAX_P] >= 0.99 * fastest) && identified[TMIN_P] {
-        for i in [TMIN_P, VMAX_P] {
-            stderr[i] = f64::NAN;
-            identified[i] = false;
-        }
-        warnings.push(Warning::new(
-            About::Other,
-            "Tmin_p and vmax_p have no standard error: with vmax_p at the fastest slip or beyond, Tmin_p is the line's value there, \
-             and the slope of T+ over the speeds reached is what the data determine",
-        ));
+    if identified[TMIN_P]
+        && extrapolated_kink(free.contains(&VMAX_P), &params, fastest, &mut stderr, &mut warnings)
+    {
+        identified[TMIN_P] = false;
+        identified[VMAX_P] = false;
     }
     // A branch the motion identified after all is no longer reported missing.
     let stale = |w: &Warning| match w.about {

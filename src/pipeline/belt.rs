@@ -243,6 +243,18 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
             if let Some(cov) = a.fit.cov.clone() {
                 let names = a.names();
                 crate::identify::fit::judge(&cov, &a.fit.theta, &names, &mut a.fit.stderr, true, &mut judged);
+                use crate::identify::fit::{TMIN_P, VMAX_P};
+                if a.fit.stderr[TMIN_P].is_finite() {
+                    let fastest = crate::identify::refine::fastest_forward_slip(&signals);
+                    let vmax_free = a.fit.stderr[VMAX_P].is_finite();
+                    crate::identify::refine::extrapolated_kink(
+                        vmax_free,
+                        &a.fit.theta,
+                        fastest,
+                        &mut a.fit.stderr,
+                        &mut judged,
+                    );
+                }
             }
             uncertainty = judged.into_iter().map(|w| w.text).collect();
             if a.fit.capped {

@@ -91,6 +91,47 @@ fn correlated(id: &Identified) -> Vec<(String, String, f64)> {
     out
 }
 
+/// The exported law as equations with its numbers (u = |v_rel| [m/s], forces [N]), and
+/// each effect with its values (their forms are docs/MODEL.md's).
+fn law_lines(m: &crate::model::BeltModel) -> Vec<String> {
+    let (p, n) = (&m.friction.t_plus, &m.friction.t_minus);
+    let t_plus = match &m.effects.stribeck {
+        Some(s) => format!(
+            "T+(u) = {:.6} + ({:.6} - {:.6}) exp(-(u / {:.6})^{:.4})",
+            s.tc, s.ts, s.tc, s.vs, s.delta
+        ),
+        None => format!(
+            "T+(u) = {:.6} - ({:.6} - {:.6}) u / {:.6} for u < {:.6}, {:.6} beyond",
+            p.ts_p, p.ts_p, p.tmin_p, p.vmax_p, p.vmax_p, p.tmin_p
+        ),
+    };
+    let mut out = vec![
+        t_plus,
+        format!(
+            "T-(u) = {:.6} + {:.6} exp(-u / {:.6}) + {:.6} exp(-u / {:.6})",
+            n.tinf_n, n.a1, n.t1, n.a2, n.t2
+        ),
+        format!(
+            "F = -sgn(v_rel) (T(|v_rel|) + {:.6} dN), T = T+ for v_rel > 0 and T- for v_rel < 0",
+            m.friction.mu0
+        ),
+    ];
+    if let Ok(toml::Value::Table(effects)) = toml::Value::try_from(&m.effects) {
+        for (name, values) in effects.iter().filter(|(k, _)| k.as_str() != "stribeck") {
+            let values = values.as_table().map_or(String::new(), |t| {
+                t.iter()
+                    .map(|(k, v)| {
+                        format!("{k} = {}", v.as_float().map_or(v.to_string(), |f| format!("{f:.6}")))
+                    })
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            });
+            out.push(format!("with `{name}`: {values}"));
+        }
+    }
+    out
+}
+
 /// What the terminal shows of a belt-rig identify: the exported model's parameters
 /// (the effect's too, where one was added), its errors (`augmented`, the base model's
 /// `base` beside them) and the effect found.
@@ -464,6 +505,14 @@ fn markdown(id: &Identified, summary: &serde_json::Value) -> String {
             "| `{name}` | {} | {v:.6} | {se} | {interval} |{base} {ee} |",
             crate::model::unit(&name)
         );
+    }
+    let _ = writeln!(md, "\nThe exported law (u = |v_rel| in m/s, forces in N):\n");
+    let exported = match &id.exported().model {
+        crate::model::Model::Belt(m) => law_lines(m),
+        _ => Vec::new(),
+    };
+    for l in exported {
+        let _ = writeln!(md, "    {l}");
     }
     let pairs = correlated(id);
     if !pairs.is_empty() {
