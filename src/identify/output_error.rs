@@ -270,6 +270,8 @@ pub struct OeFit {
     pub theta: Vec<f64>,
     /// Standard errors of the free entries (NaN elsewhere).
     pub stderr: Vec<f64>,
+    /// The entries of `theta` the fit moved.
+    pub free: Vec<usize>,
     /// The covariance of `theta` (NaN in the rows and columns of entries that were not
     /// free): the curve's band and the correlations come from it.
     pub cov: Option<DMatrix<f64>>,
@@ -322,8 +324,13 @@ pub(crate) fn curvature(
             if !(predicted > 0.0) {
                 return 1.0;
             }
-            let rise = |side: f64| ssr_at(&(z + &dz * side)) - ssr0;
-            let least = rise(1.0).min(rise(-1.0));
+            // A side the simulation cannot finish (a non-finite cost) tells nothing.
+            let rises: Vec<f64> = [1.0, -1.0]
+                .iter()
+                .map(|s| ssr_at(&(z + &dz * *s)) - ssr0)
+                .filter(|r| r.is_finite())
+                .collect();
+            let Some(least) = rises.into_iter().reduce(f64::min) else { return 1.0 };
             if !(least > 0.0) {
                 return f64::INFINITY;
             }
@@ -504,6 +511,7 @@ pub(crate) fn fit_output_error(
         stderr,
         cov: cov_theta,
         widened,
+        free: outer.space.free.clone(),
         end,
         ssr,
         cost_per_sample: ssr / (2.0 * samples as f64),

@@ -240,23 +240,6 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
         })?;
         if let Some(a) = d.augmented.as_mut() {
             let mut judged = Vec::new();
-            if let Some(cov) = a.fit.cov.clone() {
-                let names = a.names();
-                crate::identify::fit::judge(&cov, &a.fit.theta, &names, &mut a.fit.stderr, true, &mut judged);
-                use crate::identify::fit::{TMIN_P, VMAX_P};
-                if a.fit.stderr[TMIN_P].is_finite() {
-                    let fastest = crate::identify::refine::fastest_forward_slip(&signals);
-                    let vmax_free = a.fit.stderr[VMAX_P].is_finite();
-                    crate::identify::refine::extrapolated_kink(
-                        vmax_free,
-                        &a.fit.theta,
-                        fastest,
-                        &mut a.fit.stderr,
-                        &mut judged,
-                    );
-                }
-            }
-            uncertainty = judged.into_iter().map(|w| w.text).collect();
             if a.fit.capped {
                 // No promise about an optimum the refit did not reach.
                 a.fit.stderr.iter_mut().for_each(|s| *s = f64::NAN);
@@ -266,7 +249,22 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
                      its parameters may still be off their optimum, and no standard errors are given",
                     a.effect, a.fit.iterations
                 ));
+            } else if let Some(cov) = a.fit.cov.clone() {
+                let names = a.names();
+                crate::identify::fit::judge(&cov, &a.fit.theta, &names, &mut a.fit.stderr, true, &mut judged);
+                use crate::identify::fit::{TMIN_P, VMAX_P};
+                if a.fit.stderr[TMIN_P].is_finite() {
+                    let fastest = crate::identify::refine::fastest_forward_slip(&signals);
+                    crate::identify::refine::extrapolated_kink(
+                        a.fit.free.contains(&VMAX_P),
+                        &a.fit.theta,
+                        fastest,
+                        &mut a.fit.stderr,
+                        &mut judged,
+                    );
+                }
             }
+            uncertainty = judged.into_iter().map(|w| w.text).collect();
         }
         if let Some(a) = &d.augmented {
             for s in &signals {

@@ -74,7 +74,12 @@ pub fn friction_curve(out: &Path, signals: &[Signals], fitted: &Fitted) -> Resul
         let grid =
             |a: f64, b: f64| -> Vec<f64> { (0..=200).map(|k| a + (b - a) * k as f64 / 200.0).collect() };
         match reached(sign) {
-            Some((lo, hi)) => {
+            // With a covariance, a branch none of whose constants it covers kept its start
+            // values (the fit did not determine it): its band is zero wide.
+            Some((lo, hi))
+                if !(fitted.cov.is_some()
+                    && band(fitted, sign, &[lo, hi]).0 == band(fitted, sign, &[lo, hi]).1) =>
+            {
                 let u = grid(lo, hi);
                 let (l, h) = band(fitted, sign, &u);
                 let y: Vec<f64> = u.iter().map(|&u| value(model, sign, u)).collect();
@@ -95,10 +100,10 @@ pub fn friction_curve(out: &Path, signals: &[Signals], fitted: &Fitted) -> Resul
                     }
                 }
             }
-            None => {
+            _ => {
                 let u = grid(0.0, umax);
                 let y = u.iter().map(|&u| value(model, sign, u)).collect();
-                let label = format!("{name} not exercised (start values)");
+                let label = format!("{name} not identified (start values)");
                 curves.push((u.iter().map(|u| sign * u).collect(), y, vec![], vec![], label, false));
             }
         }
@@ -178,7 +183,7 @@ fn band(f: &Fitted, sign: f64, u: &[f64]) -> (Vec<f64>, Vec<f64>) {
             }
         }
         let y = sign * f.model.branch(sign, uk);
-        let half = 1.96 * var.max(0.0).sqrt();
+        let half = if var.is_nan() { f64::NAN } else { 1.96 * var.max(0.0).sqrt() };
         lo.push(y - half);
         hi.push(y + half);
     }
@@ -308,7 +313,7 @@ pub fn residual_panels(
     let stride = signals.first().map_or(1, |s| (s.info.window + s.info.guard).max(1));
     let dt = signals.first().map_or(1.0, |s| s.dt);
     let lag = format!("lag [thinned samples of {:.1} ms]", 1e3 * stride as f64 * dt);
-    let label = format!("{} (thinned: every {stride}th slip sample)", exported.1);
+    let label = format!("{} (thinned: every {stride}th sample)", exported.1);
     let friction = Correlations::new(
         (&e.friction, &e.v_rel),
         b.as_ref().map(|b| (&b.friction[..], &b.v_rel[..])),

@@ -245,9 +245,9 @@ pub(crate) fn force_figure(
     let exported = r_aug.as_deref().unwrap_or(&r_base);
     let name = if aug_model.is_some() { aug_label.as_str() } else { "the model" };
     let corr = super::belt::Correlations::new(
-        (exported, &u),
-        r_aug.as_ref().map(|_| (&r_base[..], &u[..])),
-        ("force residual", "u", name),
+        (exported, &qd),
+        r_aug.as_ref().map(|_| (&r_base[..], &qd[..])),
+        ("force residual", "q'", name),
         "lag [samples]",
     );
     let resid_path = out.join(format!("residual_{}.png", s.name));
