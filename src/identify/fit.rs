@@ -256,8 +256,7 @@ pub fn fit(obs: &[Obs], prior: &Params) -> Result<Fit, String> {
     let chi2 = r.norm_squared() / dof;
     // The filters correlate the force over a slip phase: phases are the clusters.
     let clusters: Vec<usize> = obs.iter().map(|o| o.phase).collect();
-    let spread =
-        Spread { residuals: r.as_slice(), clusters: &clusters, resolution: 0.0, strict: false, widened: &[] };
+    let spread = Spread { residuals: r.as_slice(), clusters: &clusters, resolution: 0.0, strict: false };
     let (stderr, identified, cov) = uncertainty(&j, chi2, &spread, &free, &params, &mut warnings);
     Ok(Fit { params, stderr, identified, cov, warnings, chi2, iterations, n_obs: obs.len() })
 }
@@ -274,8 +273,6 @@ pub struct Spread<'a> {
     pub clusters: &'a [usize],
     pub resolution: f64,
     pub strict: bool,
-    /// Each parameter's widening for the cost's curvature (by index; empty: none).
-    pub widened: &'a [f64],
 }
 
 /// The covariance of a least-squares fit in its fitted coordinates, from the Jacobian `j`
@@ -349,31 +346,13 @@ pub fn uncertainty(
     }
     let free: Vec<usize> = live.iter().map(|&k| free[k]).collect();
     let j = j.select_columns(&live);
-    let Some(mut cov) = covariance(&j, chi2, spread) else {
+    let Some(cov) = covariance(&j, chi2, spread) else {
         warnings.push(Warning::new(
             About::Other,
             "the Jacobian is singular: no standard errors (parameters not identifiable)",
         ));
         return (stderr, identified, None);
     };
-    // Widened where the simulated cost is flatter than its linearization (the output
-    // error's `curvature`); a parameter two standard errors from a lower cost has none.
-    for (k, &i) in free.iter().enumerate() {
-        match spread.widened.get(i).copied().unwrap_or(1.0) {
-            w if w.is_finite() => {
-                cov.row_mut(k).scale_mut(w);
-                cov.column_mut(k).scale_mut(w);
-            }
-            _ => {
-                cov.row_mut(k).fill(f64::NAN);
-                cov.column_mut(k).fill(f64::NAN);
-                warnings.push(Warning::new(About::Other, format!(
-                    "{} has no standard error: two standard errors from the fit's end the cost is lower (the fit did not reach its optimum along it)",
-                    NAMES[i]
-                )));
-            }
-        }
-    }
     let mut real = DMatrix::from_element(9, 9, f64::NAN);
     for (a, &i) in free.iter().enumerate() {
         for (b, &k) in free.iter().enumerate() {

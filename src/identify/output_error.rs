@@ -275,10 +275,6 @@ pub struct OeFit {
     /// The covariance of `theta` (NaN in the rows and columns of entries that were not
     /// free): the curve's band and the correlations come from it.
     pub cov: Option<DMatrix<f64>>,
-    /// The factor each entry's standard error was widened by where the simulated cost is
-    /// flatter than its linearization ([`curvature`]; 1 elsewhere, infinite where the
-    /// cost falls two standard errors away).
-    pub widened: Vec<f64>,
     /// Sum of squared noise-scaled residuals, and per scored sample.
     pub ssr: f64,
     pub cost_per_sample: f64,
@@ -294,49 +290,6 @@ pub struct OeFit {
     pub(crate) end: Evaluation,
     /// Jacobian rows taken from the seed rather than differenced.
     pub reused_rows: usize,
-}
-
-/// The factor each free parameter's standard error is widened by where the simulated
-/// cost is flatter than its linearization. Along the parameter's profile direction (its
-/// column of the covariance `cov`, the path on which the others follow it as on its
-/// profile), two standard errors either side of the fit's end `z` raise the squared
-/// residual by `|J dz|^2` to first order; where the smaller of the two rises the
-/// simulation gives (`ssr_at`, from `ssr0` at the end) falls short of that, the
-/// standard error grows by the root of their ratio: a kink, or an exponential that
-/// saturates, flattens the cost where the derivative at the end does not see it. Never
-/// narrowed; infinite where a side lowers the cost (the fit did not reach its optimum
-/// along that direction).
-pub(crate) fn curvature(
-    cov: &DMatrix<f64>,
-    j: &DMatrix<f64>,
-    z: &DVector<f64>,
-    ssr0: f64,
-    ssr_at: &dyn Fn(&DVector<f64>) -> f64,
-) -> Vec<f64> {
-    (0..z.len())
-        .map(|a| {
-            let sd = cov[(a, a)].sqrt();
-            if !(sd.is_finite() && sd > 0.0) {
-                return 1.0;
-            }
-            let dz = cov.column(a) * (2.0 / sd);
-            let predicted = (j * &dz).norm_squared();
-            if !(predicted > 0.0) {
-                return 1.0;
-            }
-            // A side the simulation cannot finish (a non-finite cost) tells nothing.
-            let rises: Vec<f64> = [1.0, -1.0]
-                .iter()
-                .map(|s| ssr_at(&(z + &dz * *s)) - ssr0)
-                .filter(|r| r.is_finite())
-                .collect();
-            let Some(least) = rises.into_iter().reduce(f64::min) else { return 1.0 };
-            if !(least > 0.0) {
-                return f64::INFINITY;
-            }
-            (predicted / least).max(1.0).sqrt()
-        })
-        .collect()
 }
 
 /// A test of the full parameter vector after each accepted step of a fit: true ends it.
@@ -454,31 +407,15 @@ pub(crate) fn fit_output_error(
     let chi2 = ssr / (r.len() as f64 - n_par as f64).max(1.0);
     let mut stderr = vec![f64::NAN; theta.len()];
     let mut cov_theta = None;
-    let mut widened = vec![1.0; theta.len()];
     let clusters = cycle_clusters(&at.residuals);
     let spread = Spread {
         residuals: r.as_slice(),
         clusters: &clusters,
         resolution: RESOLVED * settings.rtol,
         strict: true,
-        widened: &[],
     };
-    if let Some(mut cov) = jacobian.as_ref().and_then(|j| covariance(j, chi2, &spread)) {
+    if let Some(cov) = jacobian.as_ref().and_then(|j| covariance(j, chi2, &spread)) {
         let free = &outer.space.free;
-        if until.stderr {
-            let ssr_at =
-                |z: &DVector<f64>| outer.evaluate(z).residuals.iter().flatten().map(|v| v * v).sum::<f64>();
-            let j = jacobian.as_ref().expect("the covariance came from it");
-            let w = curvature(&cov, j, &z, ssr, &ssr_at);
-            for (a, &i) in free.iter().enumerate() {
-                widened[i] = w[a];
-            }
-            for (a, &wa) in w.iter().enumerate() {
-                let f = if wa.is_finite() { wa } else { f64::NAN };
-                cov.row_mut(a).scale_mut(f);
-                cov.column_mut(a).scale_mut(f);
-            }
-        }
         for (k, &i) in free.iter().enumerate() {
             let se_z = cov[(k, k)].sqrt();
             // Below the simulator's resolution a standard error is not a determination.
@@ -510,7 +447,6 @@ pub(crate) fn fit_output_error(
         theta,
         stderr,
         cov: cov_theta,
-        widened,
         free: outer.space.free.clone(),
         end,
         ssr,

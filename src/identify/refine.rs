@@ -354,7 +354,6 @@ pub fn refine(
         clusters: &clusters,
         resolution: RESOLVED * settings.rtol,
         strict: true,
-        widened: &oe.widened,
     };
     let (mut stderr, mut identified, mut cov) = uncertainty(&j, chi2, &spread, &free, &params, &mut warnings);
     // With vmax_p held at the fastest slip, Tmin_p is the line's value there: the slope
