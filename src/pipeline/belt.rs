@@ -249,9 +249,9 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
                      its parameters may still be off their optimum, and no standard errors are given",
                     a.effect, a.fit.iterations
                 ));
-            } else if let Some(cov) = a.fit.cov.clone() {
+            } else if let Some(cov) = &a.fit.cov {
                 let names = a.names();
-                crate::identify::fit::judge(&cov, &a.fit.theta, &names, &mut a.fit.stderr, true, &mut judged);
+                crate::identify::fit::judge(cov, &a.fit.theta, &names, &mut a.fit.stderr, true, &mut judged);
                 use crate::identify::fit::{TMIN_P, VMAX_P};
                 if a.fit.stderr[TMIN_P].is_finite() {
                     let fastest = crate::identify::refine::fastest_forward_slip(&signals);
