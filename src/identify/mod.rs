@@ -265,6 +265,34 @@ fn lift_levels(p: &mut fit::Params) {
 /// Starts from the equation-error grid besides its best fit that the refinement ranks.
 const STARTS: usize = 8;
 
+/// `p` with each branch's static value moved to the median of the values the located
+/// breakaways onto it imply (`-sgn F_req - mu0 dN` at `p`'s mu0), where at least three
+/// are located: the simulator breaks away where the static limit is crossed, so a
+/// static value a tenth off puts every slip of a segment late or early and the start in
+/// another valley, and the equation-error fit cannot see it (its guarded samples leave
+/// the slip near stick out). T+ moves Ts_p; T- scales A1 and A2 together (the fast end
+/// of the branch), keeping its kinetic level Tinf_n. `None` where nothing moves.
+fn anchored(p: &fit::Params, breakaways: &[stick::Breakaway]) -> Option<fit::Params> {
+    let mut q = *p;
+    for sign in [1.0, -1.0] {
+        let mut s: Vec<f64> =
+            breakaways.iter().filter(|b| b.sign == sign).map(|b| -sign * b.f_req - p[MU0] * b.dn).collect();
+        if s.len() < 3 {
+            continue;
+        }
+        s.sort_by(f64::total_cmp);
+        let target = s[s.len() / 2];
+        if sign > 0.0 && target > p[TMIN_P] {
+            q[TS_P] = target;
+        } else if sign < 0.0 && target > p[TINF_N] && p[A1] + p[A2] > 0.0 {
+            let scale = (target - p[TINF_N]) / (p[A1] + p[A2]);
+            q[A1] *= scale;
+            q[A2] *= scale;
+        }
+    }
+    (q != *p).then_some(q)
+}
+
 /// What the base model's fit found.
 pub struct BaseFit {
     pub equation_error: Fit,
@@ -335,6 +363,11 @@ pub fn fit_base(
     if own != start.params && own[TS_P] >= own[TMIN_P] {
         alternatives.insert(0, own);
     }
+    // Each start also anchored to the breakaways, the equation-error start's first.
+    let located: Vec<stick::Breakaway> = signals.iter().flat_map(|s| s.breakaways.iter().copied()).collect();
+    let anchors: Vec<fit::Params> =
+        std::iter::once(&start.params).chain(&alternatives).filter_map(|p| anchored(p, &located)).collect();
+    alternatives.extend(anchors);
     let refined = match stage {
         Stage::EquationError => None,
         Stage::OutputError => {
@@ -345,4 +378,38 @@ pub fn fit_base(
         }
     };
     Ok(BaseFit { equation_error, start, refined })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Breakaways made from a law's static values (with a spread of dN and one outlier)
+    /// move a start's static values onto the law's, its kinetic levels kept; with fewer
+    /// than three on a branch that branch stays.
+    #[test]
+    fn anchoring_moves_each_static_value_onto_the_breakaways() {
+        let (ts_p, static_n, mu0) = (3.63, 5.94, 1.1);
+        let at = |sign: f64, dn: f64, stat: f64| stick::Breakaway {
+            sample: 0,
+            t: 0.0,
+            stuck_for: 0.0,
+            // -sgn F_req - mu0 dN = static.
+            f_req: -sign * (stat + mu0 * dn),
+            dn,
+            sign,
+        };
+        let mut b: Vec<stick::Breakaway> =
+            [0.1, -0.2, 0.3, 0.05].iter().map(|&dn| at(-1.0, dn, static_n)).collect();
+        b.push(at(-1.0, 0.0, 50.0));
+        b.extend([0.2, -0.1].iter().map(|&dn| at(1.0, dn, ts_p)));
+        let start = [3.0, 0.86, 0.27, 1.42, 2.0, 1.5, 0.0342, 0.30529, mu0];
+        let q = anchored(&start, &b).expect("T- moves");
+        assert!((q[TINF_N] + q[A1] + q[A2] - static_n).abs() < 1e-12, "{q:?}");
+        assert!((q[A1] / q[A2] - 2.0 / 1.5).abs() < 1e-12 && q[TINF_N] == 1.42);
+        assert_eq!(q[TS_P], 3.0, "two breakaways onto T+ do not move it");
+        b.push(at(1.0, 0.4, ts_p));
+        let q = anchored(&start, &b).unwrap();
+        assert!((q[TS_P] - ts_p).abs() < 1e-12 && q[TMIN_P] == 0.86);
+    }
 }

@@ -316,14 +316,26 @@ pub fn refine(
     // A vmax_p the equation-error fit held at the fastest slip starts just below it, free:
     // that fit sees the forward slip only between guard bands, and T+ may well level off
     // within the speeds the motion reaches.
+    // The same holds for every start.
+    let below = |p: &mut Params| {
+        if known[0] && p[VMAX_P] >= fastest {
+            p[VMAX_P] = 0.9 * fastest;
+        }
+    };
     let mut start = start.clone();
-    if known[0] && start.params[VMAX_P] >= fastest {
-        start.params[VMAX_P] = 0.9 * fastest;
-    }
+    below(&mut start.params);
+    let alternatives: Vec<Params> = alternatives
+        .iter()
+        .map(|p| {
+            let mut p = *p;
+            below(&mut p);
+            p
+        })
+        .collect();
     let first = evaluate(&build, start.params.to_vec(), &segs, settings, None);
     let cost_before = first.cost_per_sample();
     let theta0 =
-        choose_start(&segs, &start.params, alternatives, &build, &space, settings).map_err(as_input)?;
+        choose_start(&segs, &start.params, &alternatives, &build, &space, settings).map_err(as_input)?;
     let moved = theta0 != start.params.to_vec();
     // A long recording (at least twice SUBSET cycles) is refined first on a subset of its
     // cycles spread over it (every k-th, k = N / SUBSET: SUBSET to 2 SUBSET - 1 of them):
