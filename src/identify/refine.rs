@@ -63,7 +63,8 @@ pub(crate) fn branch_support(signals: &[Signals], identified: &[bool; 9]) -> [bo
 /// support, and mu0. The equation-error fit's flags do not hold a parameter: one it
 /// drove to a dead end (two equal exponentials, a vmax_p below every slip) is where the
 /// motion moves it. Only a vmax_p at or beyond the fastest slip with v_rel > 0 stays
-/// held (`start` has it there): beyond it only the slope of T+ is seen. `known` are the
+/// held (every start has it below; the ranking's or the subset's fit may move it there): beyond
+/// it only the slope of T+ is seen. `known` are the
 /// supported branches ([`branch_support`]), `fastest` that slip.
 pub(crate) fn free_parameters(known: [bool; 2], fastest: f64, start: &[f64]) -> Vec<usize> {
     (0..9)
@@ -313,10 +314,9 @@ pub fn refine(
         crate::Error::Fit(m) => data_error(m),
         e => e,
     };
-    // A vmax_p the equation-error fit held at the fastest slip starts just below it, free:
-    // that fit sees the forward slip only between guard bands, and T+ may well level off
-    // within the speeds the motion reaches.
-    // The same holds for every start.
+    // A start's vmax_p at or beyond the fastest slip starts just below it, free: the
+    // equation-error fit sees the forward slip only between guard bands, and T+ may well
+    // level off within the speeds the motion reaches.
     let below = |p: &mut Params| {
         if known[0] && p[VMAX_P] >= fastest {
             p[VMAX_P] = 0.9 * fastest;
@@ -324,14 +324,8 @@ pub fn refine(
     };
     let mut start = start.clone();
     below(&mut start.params);
-    let alternatives: Vec<Params> = alternatives
-        .iter()
-        .map(|p| {
-            let mut p = *p;
-            below(&mut p);
-            p
-        })
-        .collect();
+    let mut alternatives = alternatives.to_vec();
+    alternatives.iter_mut().for_each(below);
     let first = evaluate(&build, start.params.to_vec(), &segs, settings, None);
     let cost_before = first.cost_per_sample();
     let theta0 =
