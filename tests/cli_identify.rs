@@ -136,6 +136,21 @@ fn a_report_has_every_part_and_its_model_simulates() {
     assert_eq!(std::fs::read(dir().join("good.csv")).unwrap(), before);
 }
 
+/// identify on the pivot-friction fixture (the SI rig), with `extra` arguments.
+fn identify_pivot_fixture(out: &Path, extra: &[&str]) -> Output {
+    let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/models");
+    Command::new(env!("CARGO_BIN_EXE_frictionid"))
+        .arg("identify")
+        .arg(models.join("effect_pivot_friction_noisy.csv"))
+        .arg("--rig")
+        .arg(models.join("si_rig.toml"))
+        .args(extra)
+        .arg("-o")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
 /// Where the diagnosis adds an effect, everything the run shows is the exported model:
 /// the terminal's parameters and errors, report.md's table (units, standard errors,
 /// 95 % intervals, the base model beside it) and model.toml's standard errors all hold
@@ -143,16 +158,7 @@ fn a_report_has_every_part_and_its_model_simulates() {
 #[test]
 fn a_run_that_adds_an_effect_shows_the_model_it_exports() {
     let out = scratch("exported");
-    let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/models");
-    let o = Command::new(env!("CARGO_BIN_EXE_frictionid"))
-        .arg("identify")
-        .arg(models.join("effect_pivot_friction_noisy.csv"))
-        .arg("--rig")
-        .arg(models.join("si_rig.toml"))
-        .arg("-o")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let o = identify_pivot_fixture(&out, &[]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("effect the model lacked: pivot_friction"), "{stdout}");
@@ -207,4 +213,30 @@ fn a_run_that_adds_an_effect_shows_the_model_it_exports() {
     for name in ["friction.png", "residual.png", "effect_pivot_friction_noisy_effect.png"] {
         assert!(md.contains(&format!("]({name})")) && out.join(name).exists(), "{name}");
     }
+    // With the effect added the model explains the recording: no misfit is told.
+    assert!(!md.contains("does not explain the recording"), "{md}");
+}
+
+/// A model that leaves far more than the noise says so, with the cost it leaves: the
+/// base model alone (no diagnosis) on a recording with pivot friction in it, whose true
+/// model scores at the noise floor.
+#[test]
+fn a_model_that_misfits_says_it_does_not_explain_the_recording() {
+    let out = scratch("misfit");
+    let o = identify_pivot_fixture(&out, &["--no-diagnose", "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let cost = s["refinement"]["cost_per_sample"].as_f64().unwrap();
+    assert!(cost > 10.0, "the base model alone leaves {cost} per sample");
+    let told = s["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|w| w.as_str())
+        .find(|w| w.starts_with("the exported model does not explain the recording"))
+        .unwrap_or_else(|| panic!("no misfit warning: {}", s["warnings"]));
+    assert!(
+        told.contains(&format!("{cost:.1} times")) && told.contains("the diagnosis did not run"),
+        "{told}"
+    );
 }

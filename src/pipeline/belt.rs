@@ -59,7 +59,29 @@ impl Identified {
     pub fn final_fit(&self) -> &Fit {
         self.refined.as_ref().map_or(&self.equation_error, |r| &r.fit)
     }
+
+    /// The exported model's output-error cost per scored sample (1 is the noise floor):
+    /// the augmented refit's where an effect was added, else the refinement's; `None`
+    /// without a refinement.
+    pub fn exported_cost(&self) -> Option<f64> {
+        let augmented = self.diagnosis.as_ref().and_then(|d| d.augmented.as_ref());
+        augmented.map(|a| a.fit.cost_per_sample).or(self.refined.as_ref().map(|r| r.cost_per_sample))
+    }
+
+    /// Whether the exported model leaves more than [`MISFIT`] times the noise: then it
+    /// does not explain the recording, whatever the diagnosis selected.
+    pub fn misfit(&self) -> Option<f64> {
+        self.exported_cost().filter(|&c| c > MISFIT)
+    }
 }
+
+/// The cost per sample (the residual's variance over the noise's) above which the exported
+/// model is said not to explain the recording: at twice the noise variance half the
+/// residual is the model's, far beyond what an error of a few percent in the noise level
+/// read off the recording makes. Between the noise floor and this, a model may still
+/// lack something small (the diagnosis weighs that); beyond it, something is certainly
+/// missing or the fit did not reach its optimum.
+pub const MISFIT: f64 = 2.0;
 
 /// Simulations of every recording that one identify may spend, at [`PASS_STEPS`] steps
 /// a period of the rig's fastest mode. On rigs drawn at random a fit with its diagnosis
@@ -292,7 +314,7 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
         passes: passes * budget.spent() as f64 / budget.steps().max(1) as f64,
         budget_passes: passes,
     };
-    Ok(Identified {
+    let mut id = Identified {
         rig,
         signals,
         equation_error,
@@ -304,7 +326,20 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
         augmented_validations,
         warnings,
         work,
-    })
+    };
+    if let Some(cost) = id.misfit() {
+        let found = match id.diagnosis.as_ref().map(|d| d.selected.as_deref()) {
+            Some(Some(e)) => format!("even with `{e}` added"),
+            Some(None) => "and no effect of the library explained the rest".into(),
+            None => "(the diagnosis did not run)".into(),
+        };
+        id.warnings.push(format!(
+            "the exported model does not explain the recording: its simulation leaves a residual {cost:.1} times the sensor \
+             noise's variance (cost per sample; 1 is the noise floor) {found}. It lacks an effect outside the library, \
+             or its fit ended off the optimum; read its constants and standard errors as those of a model that misfits"
+        ));
+    }
+    Ok(id)
 }
 
 /// The longest run of a point of identify's stability map [s].

@@ -152,7 +152,15 @@ fn terminal(id: &Identified, base: &Measures, augmented: Option<&Measures>) -> V
         None => out.push(errors(base)),
     }
     if let Some(d) = &id.diagnosis {
-        out.push(format!("effect the model lacked: {}", d.selected.as_deref().unwrap_or("none")));
+        let selected = match (d.selected.as_deref(), id.misfit()) {
+            (Some(e), _) => e.to_string(),
+            (None, None) => "none".into(),
+            // Off the noise floor "none" would claim the model is complete.
+            (None, Some(cost)) => {
+                format!("none found (the model leaves {cost:.1} times the noise; see the warning)")
+            }
+        };
+        out.push(format!("effect the model lacked: {selected}"));
     }
     out
 }
@@ -582,9 +590,14 @@ fn markdown(id: &Identified, summary: &serde_json::Value) -> String {
                 }
             }
             None => {
+                let misfit = id.misfit().map_or(String::new(), |c| {
+                    format!(
+                        " The model still leaves {c:.1} times the noise (1 is the noise floor): it does not explain the recording, and none of the library's effects does."
+                    )
+                });
                 let _ = writeln!(
                     md,
-                    "None: no effect's signature and fit beat the base model on both BIC and held-out error."
+                    "None: no effect's signature and fit beat the base model on both BIC and held-out error.{misfit}"
                 );
             }
         }
