@@ -212,6 +212,21 @@ fn report(indexed: &[(usize, Draw, Outcome)], seed: u64, seconds: f64) -> String
         passes.last().copied().unwrap_or(f64::NAN)
     )
     .unwrap();
+    // Whether the tool says so where its model is off: the misfit warning (the exported
+    // model's cost above the misfit threshold) against the exported cost's ratio to the truth's.
+    let off: Vec<&Outcome> = rows.iter().map(|(_, o)| o).filter(|o| ok(o) && o.cost_ratio > 1.05).collect();
+    let told = |s: &[&Outcome]| s.iter().filter(|o| o.misfit).count();
+    let on: Vec<&Outcome> = rows.iter().map(|(_, o)| o).filter(|o| ok(o) && o.cost_ratio <= 1.05).collect();
+    writeln!(
+        t,
+        "The misfit warning (the exported model's cost per sample above {}): on {} of the {} fits whose cost is beyond 1.05 times the truth's, and on {} of the {} within it (where the truth itself leaves that much).\n",
+        frictionid::pipeline::belt::MISFIT,
+        told(&off),
+        off.len(),
+        told(&on),
+        on.len()
+    )
+    .unwrap();
     writeln!(t, "| # | m [kg] | k1 [N/m] | k2/k1 | k3/k2 | M/m | c1 [N s/m] | c2 [N s/m] | mu0 | v_b [m/s] | rate [Hz] | noise [x] | T [s] | start | effect | selected | base cost / truth | exported cost / truth | curve error [%] | within 2 se | exercised without se | outside 2 se (value / truth) | time [s] |").unwrap();
     writeln!(t, "|{}", "---|".repeat(23)).unwrap();
     for (k, d, o) in indexed {

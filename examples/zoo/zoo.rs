@@ -220,6 +220,8 @@ pub struct Outcome {
     pub without_se: usize,
     pub missed: Vec<String>,
     pub capped: bool,
+    /// Whether identify warned that its model does not explain the recording.
+    pub misfit: bool,
     pub seconds: f64,
     /// Simulations of the recording identify's work came to (its budget's unit).
     pub passes: f64,
@@ -262,6 +264,7 @@ pub fn score(d: &Draw, tr: &frictionid::sim::BeltTrajectory, id: &Identified) ->
     };
     o.selected = id.diagnosis.as_ref().and_then(|g| g.selected.clone());
     o.passes = id.work.passes;
+    o.misfit = id.misfit().is_some();
     if let Some(r) = &id.refined {
         let true_cost = r.cost_of(&d.model, &settings);
         let base = frictionid::identify::belt_model(&d.model.rig, &r.fit.params);

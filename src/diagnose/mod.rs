@@ -422,15 +422,36 @@ pub fn diagnose(
     // All data, the training part first: the round evaluated the start on both parts.
     let (mut segs, test) = split(signals, free);
     segs.extend(test);
-    let theta_train = at_train.theta.clone();
-    let start_base = fit::base_of(&theta_train);
-    let aug = crate::identify::output_error::fit_output_error(
+    use crate::identify::output_error::{fit_output_error, Until};
+    let space_of = |theta: Vec<f64>| {
+        space(Some(e), signals[0].dt, speeds, &fit::base_of(&theta), free, fit::effect_of(&theta), &build)
+    };
+    let mut aug = fit_output_error(
         &segs,
-        space(Some(e), signals[0].dt, speeds, &start_base, free, fit::effect_of(&theta_train), &build),
+        space_of(at_train.theta.clone()),
         settings,
-        &crate::identify::output_error::Until::converged(8),
+        &Until::converged(8),
         at_train.joined(at_test),
     )?;
+    // A refit off the noise floor may sit in a valley the base model's absorbing of the
+    // effect led the candidate's fit into (a T+ bent to stand in for pivot friction):
+    // the starts the refinement ranked, each with the effect at the refit's values, are
+    // ranked again as the refinement ranks them (only the best 2 KEEP by their rough
+    // cost go on: with the effect in, a short fit from a start far off can take tens of
+    // seconds), and the refit goes on from the best, kept where it ends lower.
+    if let Some(r) = refined.filter(|_| !refine::at_noise_floor(aug.cost_per_sample, aug.samples)) {
+        let with_effect =
+            |p: &Params| p.iter().chain(fit::effect_of(&aug.theta)).copied().collect::<Vec<f64>>();
+        let starts: Vec<Vec<f64>> = r.starts.iter().map(with_effect).collect();
+        let theta0 =
+            refine::choose_start(&segs, &aug.theta, &starts, 2 * refine::KEEP, &build, &space_of, settings)?;
+        if theta0 != aug.theta {
+            let again = refine::fit_from(&segs, theta0, &space_of, settings, None)?;
+            if again.ssr < aug.ssr {
+                aug = again;
+            }
+        }
+    }
     let model = build(&aug.theta);
     let aug_base = fit::base_of(&aug.theta);
     // The second round: what the augmented model still leaves.

@@ -26,6 +26,9 @@ pub struct Refined {
     /// The fit's segments and its end on them, for a fit that starts there.
     pub(crate) segs: Vec<Segment>,
     pub(crate) end: Evaluation,
+    /// The starts it ranked (the equation-error start first): a refit of the model with
+    /// an effect added ranks them again.
+    pub(crate) starts: Vec<Params>,
 }
 
 impl Refined {
@@ -153,7 +156,8 @@ pub(crate) fn at_noise_floor(cost: f64, samples: usize) -> bool {
 }
 
 /// The refinement's start: `start` (the equation-error fit) and the `alternatives` are
-/// ranked by their rough output-error cost on a spread subset of the cycles; unless the
+/// ranked by their rough output-error cost on a spread subset of the cycles (the best
+/// `at_most` of them go on); unless the
 /// best is at the noise floor already, each is fitted there for three iterations (in
 /// that order, until one reaches the noise floor), the best [`KEEP`] of those ten
 /// more, and the lowest end is taken (the rough cost of a
@@ -162,8 +166,9 @@ pub(crate) fn at_noise_floor(cost: f64, samples: usize) -> bool {
 /// slip holds T+ flat), so a local fit from one start ends where that start put it.
 pub(crate) fn choose_start<'a>(
     segs: &[Segment],
-    start: &Params,
-    alternatives: &[Params],
+    start: &[f64],
+    alternatives: &[Vec<f64>],
+    at_most: usize,
     build: &(dyn Fn(&[f64]) -> BeltModel + Sync),
     space: &dyn Fn(Vec<f64>) -> Space<'a>,
     settings: &Settings,
@@ -174,11 +179,12 @@ pub(crate) fn choose_start<'a>(
     let probe = spread(segs, PROBE);
     let samples: usize = probe.iter().map(|s| s.x.len()).sum();
     let mut ranked: Vec<(f64, Vec<f64>)> = std::iter::once(start)
-        .chain(alternatives)
+        .chain(alternatives.iter().map(Vec::as_slice))
         .map(|p| (rough(&build(p), &probe, settings).cost, p.to_vec()))
         .filter(|(c, _)| c.is_finite())
         .collect();
     ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
+    ranked.truncate(at_most);
     match ranked.first() {
         None => return Ok(start.to_vec()),
         Some((c, p)) if at_noise_floor(*c, samples) => return Ok(p.clone()),
@@ -207,6 +213,30 @@ pub(crate) fn choose_start<'a>(
         }
     }
     Ok(best.map_or_else(|| start.to_vec(), |b| b.1))
+}
+
+/// The fit on all of `segs` from `theta0` (evaluated there already as `seed`, if given),
+/// converged, with standard errors. A long recording (at least twice [`SUBSET`] cycles)
+/// is fitted first on a subset of its cycles spread over it (every k-th, k = N /
+/// SUBSET: SUBSET to 2 SUBSET - 1 of them): from that optimum, a few of the full fit's
+/// standard errors away, the fit on all cycles ends in a few iterations, where from
+/// the start every iteration on all of them would travel the whole way.
+pub(crate) fn fit_from<'a>(
+    segs: &[Segment],
+    theta0: Vec<f64>,
+    space: &dyn Fn(Vec<f64>) -> Space<'a>,
+    settings: &Settings,
+    seed: Option<Evaluation>,
+) -> Result<OeFit> {
+    let stride = segs.len() / SUBSET;
+    let (theta0, seed) = if stride >= 2 {
+        let subset = spread(segs, segs.len() / stride);
+        let until = Until { stderr: false, ..Until::converged(REFINE_ITERS) };
+        (fit_output_error(&subset, space(theta0), settings, &until, None)?.theta, None)
+    } else {
+        (theta0, seed)
+    };
+    fit_output_error(segs, space(theta0), settings, &Until::converged(REFINE_ITERS), seed)
 }
 
 /// The base model's parameter space with `free` parameters, each within `ranges`.
@@ -328,26 +358,12 @@ pub fn refine(
     alternatives.iter_mut().for_each(below);
     let first = evaluate(&build, start.params.to_vec(), &segs, settings, None);
     let cost_before = first.cost_per_sample();
-    let theta0 =
-        choose_start(&segs, &start.params, &alternatives, &build, &space, settings).map_err(as_input)?;
-    let moved = theta0 != start.params.to_vec();
-    // A long recording (at least twice SUBSET cycles) is refined first on a subset of its
-    // cycles spread over it (every k-th, k = N / SUBSET: SUBSET to 2 SUBSET - 1 of them):
-    // from that optimum, a few of the full fit's standard errors away, the fit on all
-    // cycles ends in a few iterations, where from the equation-error start every
-    // iteration on all of them would travel the whole way.
-    let stride = segs.len() / SUBSET;
-    let (theta0, seed) = if stride >= 2 {
-        let subset = spread(&segs, segs.len() / stride);
-        let until = Until { stderr: false, ..Until::converged(REFINE_ITERS) };
-        let sub = fit_output_error(&subset, space(theta0), settings, &until, None).map_err(as_input)?;
-        (sub.theta, None)
-    } else {
-        (theta0, (!moved).then_some(first))
-    };
-    let free = free_parameters(known, fastest, &theta0);
-    let oe = fit_output_error(&segs, space(theta0), settings, &Until::converged(REFINE_ITERS), seed)
+    let others: Vec<Vec<f64>> = alternatives.iter().map(|p| p.to_vec()).collect();
+    let theta0 = choose_start(&segs, &start.params, &others, usize::MAX, &build, &space, settings)
         .map_err(as_input)?;
+    let moved = theta0 != start.params.to_vec();
+    let oe = fit_from(&segs, theta0, &space, settings, (!moved).then_some(first)).map_err(as_input)?;
+    let free = oe.free.clone();
     let params = base_of(&oe.theta);
     let j = oe.jacobian.clone().expect("asked for");
     let (chi2, iterations, samples) = (oe.chi2, oe.iterations, oe.samples);
@@ -407,6 +423,7 @@ pub fn refine(
         segs,
         // (Its Jacobian is in the refinement's coordinates, which no later fit shares.)
         end: oe.end.without_jacobian(),
+        starts: std::iter::once(start.params).chain(alternatives).collect(),
     })
 }
 
