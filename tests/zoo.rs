@@ -31,3 +31,29 @@ fn drawn_controls_meet_the_zoo_targets() {
     assert!(given > 0);
     assert!(covered as f64 >= 0.9 * given as f64, "truth within 2 standard errors for {covered} of {given}");
 }
+
+/// A recording with pivot friction on which the selected effect's first refit ends in
+/// the valley the base model's absorbing of it led to (T+ bent to stand in for it, at 8
+/// times the truth's cost): ranking the base's starts again with the effect in finds the
+/// truth's valley (zoo seed 101 #143: m 2.15 kg, k1 237 N/m, v_b -0.273 m/s, 1.5 kHz, 37 s).
+#[test]
+fn a_refit_that_the_absorbed_effect_misled_finds_the_truth() {
+    let dir = std::env::temp_dir().join(format!("frictionid-zoo-refit-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (d, o) = zoo::run_one(101, 143, 60.0, &dir);
+    let _ = std::fs::remove_dir_all(&dir);
+    assert_eq!(d.effect, Some("pivot_friction"));
+    assert!(o.error.is_none(), "{:?}", o.error);
+    assert_eq!(o.selected.as_deref(), Some("pivot_friction"));
+    assert!(o.base_ratio > 100.0, "the base model alone: {:.1} times the truth's cost", o.base_ratio);
+    assert!(o.cost_ratio <= 1.05, "cost {:.4} times the truth's", o.cost_ratio);
+    assert!(o.curve_error <= 0.02, "curve off by {:.2} %", 100.0 * o.curve_error);
+    assert!(
+        o.with_se > 0 && o.covered as f64 >= 0.9 * o.with_se as f64,
+        "{} of {}: {:?}",
+        o.covered,
+        o.with_se,
+        o.missed
+    );
+    assert!(!o.misfit, "the model with the effect explains the recording");
+}

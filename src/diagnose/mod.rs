@@ -433,18 +433,18 @@ pub fn diagnose(
         &Until::converged(8),
         at_train.joined(at_test),
     )?;
-    // A refit off the noise floor may sit in a valley the base model's absorbing of the
-    // effect led the candidate's fit into (a T+ bent to stand in for pivot friction):
-    // the starts the refinement ranked, each with the effect at the refit's values, are
-    // ranked again as the refinement ranks them (only the best 2 KEEP by their rough
-    // cost go on: with the effect in, a short fit from a start far off can take tens of
-    // seconds), and the refit goes on from the best, kept where it ends lower.
-    if let Some(r) = refined.filter(|_| !refine::at_noise_floor(aug.cost_per_sample, aug.samples)) {
+    // A refit that misfits ([`refine::MISFIT`]) may sit in a valley the base model's
+    // absorbing of the effect led the candidate's fit into (a T+ bent to stand in for
+    // pivot friction): the starts the refinement ranked, each with the effect at the
+    // refit's values, are ranked again as the refinement ranks them, and the refit goes
+    // on from the best, kept where it ends lower. (The rough cost does not rank their
+    // valleys, so every start gets its short fit, which with the effect in can take tens
+    // of seconds a start far off: only a misfit is worth that.)
+    if let Some(r) = refined.filter(|_| aug.cost_per_sample > refine::MISFIT) {
         let with_effect =
             |p: &Params| p.iter().chain(fit::effect_of(&aug.theta)).copied().collect::<Vec<f64>>();
         let starts: Vec<Vec<f64>> = r.starts.iter().map(with_effect).collect();
-        let theta0 =
-            refine::choose_start(&segs, &aug.theta, &starts, 2 * refine::KEEP, &build, &space_of, settings)?;
+        let theta0 = refine::choose_start(&segs, &aug.theta, &starts, &build, &space_of, settings)?;
         if theta0 != aug.theta {
             let again = refine::fit_from(&segs, theta0, &space_of, settings, None)?;
             if again.ssr < aug.ssr {

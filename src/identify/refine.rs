@@ -155,9 +155,17 @@ pub(crate) fn at_noise_floor(cost: f64, samples: usize) -> bool {
     cost <= 1.0 + 5.0 * (2.0 / samples as f64).sqrt()
 }
 
+/// The cost per sample (the residual's variance over the noise's) above which the exported
+/// model is said not to explain the recording: at twice the noise variance half the
+/// residual is the model's, far beyond what an error of a few percent in the noise level
+/// read off the recording makes. Between the noise floor and this, a model may still
+/// lack something small (the diagnosis weighs that); beyond it, something is certainly
+/// missing or the fit did not reach its optimum (identify warns, and the refit of a
+/// selected effect that leaves this much ranks the base's starts again).
+pub const MISFIT: f64 = 2.0;
+
 /// The refinement's start: `start` (the equation-error fit) and the `alternatives` are
-/// ranked by their rough output-error cost on a spread subset of the cycles (the best
-/// `at_most` of them go on); unless the
+/// ranked by their rough output-error cost on a spread subset of the cycles; unless the
 /// best is at the noise floor already, each is fitted there for three iterations (in
 /// that order, until one reaches the noise floor), the best [`KEEP`] of those ten
 /// more, and the lowest end is taken (the rough cost of a
@@ -168,7 +176,6 @@ pub(crate) fn choose_start<'a>(
     segs: &[Segment],
     start: &[f64],
     alternatives: &[Vec<f64>],
-    at_most: usize,
     build: &(dyn Fn(&[f64]) -> BeltModel + Sync),
     space: &dyn Fn(Vec<f64>) -> Space<'a>,
     settings: &Settings,
@@ -184,7 +191,6 @@ pub(crate) fn choose_start<'a>(
         .filter(|(c, _)| c.is_finite())
         .collect();
     ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
-    ranked.truncate(at_most);
     match ranked.first() {
         None => return Ok(start.to_vec()),
         Some((c, p)) if at_noise_floor(*c, samples) => return Ok(p.clone()),
@@ -359,8 +365,7 @@ pub fn refine(
     let first = evaluate(&build, start.params.to_vec(), &segs, settings, None);
     let cost_before = first.cost_per_sample();
     let others: Vec<Vec<f64>> = alternatives.iter().map(|p| p.to_vec()).collect();
-    let theta0 = choose_start(&segs, &start.params, &others, usize::MAX, &build, &space, settings)
-        .map_err(as_input)?;
+    let theta0 = choose_start(&segs, &start.params, &others, &build, &space, settings).map_err(as_input)?;
     let moved = theta0 != start.params.to_vec();
     let oe = fit_from(&segs, theta0, &space, settings, (!moved).then_some(first)).map_err(as_input)?;
     let free = oe.free.clone();

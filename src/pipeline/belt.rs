@@ -75,13 +75,7 @@ impl Identified {
     }
 }
 
-/// The cost per sample (the residual's variance over the noise's) above which the exported
-/// model is said not to explain the recording: at twice the noise variance half the
-/// residual is the model's, far beyond what an error of a few percent in the noise level
-/// read off the recording makes. Between the noise floor and this, a model may still
-/// lack something small (the diagnosis weighs that); beyond it, something is certainly
-/// missing or the fit did not reach its optimum.
-pub const MISFIT: f64 = 2.0;
+pub use crate::identify::refine::MISFIT;
 
 /// Simulations of every recording that one identify may spend, at [`PASS_STEPS`] steps
 /// a period of the rig's fastest mode. On rigs drawn at random a fit with its diagnosis
