@@ -1,6 +1,7 @@
 //! A small drawn set of the rig zoo (`examples/zoo`): belt rigs drawn at random from the
 //! zoo's ranges (recordings of at most 8 s), identified with the diagnosis and held to
-//! the zoo's targets one by one. The full zoo is the example; this guards its bounds.
+//! the zoo's targets one by one, and one recording of the full zoo whose refit needs the
+//! base's starts again. The full zoo is the example; this guards its bounds.
 
 #[path = "../examples/zoo/zoo.rs"]
 mod zoo;

@@ -296,7 +296,7 @@ pub struct OeFit {
 pub(crate) type ThetaStop = std::sync::Arc<dyn Fn(&[f64]) -> bool + Send + Sync>;
 
 /// Cycles of a long recording that its refinement is first fitted on, about (see
-/// [`refine`]).
+/// [`super::refine::fit_from`]).
 pub(crate) const SUBSET: usize = 64;
 
 /// Iterations the refinement may take.

@@ -164,7 +164,8 @@ pub(crate) fn at_noise_floor(cost: f64, samples: usize) -> bool {
 /// selected effect that leaves this much ranks the base's starts again).
 pub const MISFIT: f64 = 2.0;
 
-/// The refinement's start: `start` (the equation-error fit) and the `alternatives` are
+/// The refinement's start: `start` (the equation-error fit, or the refit of a model with
+/// an effect) and the `alternatives` are
 /// ranked by their rough output-error cost on a spread subset of the cycles; unless the
 /// best is at the noise floor already, each is fitted there for three iterations (in
 /// that order, until one reaches the noise floor), the best [`KEEP`] of those ten

@@ -68,8 +68,9 @@ impl Identified {
         augmented.map(|a| a.fit.cost_per_sample).or(self.refined.as_ref().map(|r| r.cost_per_sample))
     }
 
-    /// Whether the exported model leaves more than [`MISFIT`] times the noise: then it
-    /// does not explain the recording, whatever the diagnosis selected.
+    /// The exported model's cost where it exceeds [`MISFIT`] (the residual variance over
+    /// the noise's): then it does not explain the recording, whatever the diagnosis
+    /// selected.
     pub fn misfit(&self) -> Option<f64> {
         self.exported_cost().filter(|&c| c > MISFIT)
     }
@@ -322,15 +323,18 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
         work,
     };
     if let Some(cost) = id.misfit() {
-        let found = match id.diagnosis.as_ref().map(|d| d.selected.as_deref()) {
-            Some(Some(e)) => format!("even with `{e}` added"),
-            Some(None) => "and no effect of the library explained the rest".into(),
-            None => "(the diagnosis did not run)".into(),
+        let (found, lacks) = match id.diagnosis.as_ref().map(|d| d.selected.as_deref()) {
+            Some(Some(e)) => (format!(", even with `{e}` added"), "a second effect"),
+            Some(None) => (
+                ", and none of the effects fitted explained the rest".into(),
+                "an effect outside the library",
+            ),
+            None => (", and the diagnosis did not run".into(), "an effect (run the diagnosis)"),
         };
         id.warnings.push(format!(
-            "the exported model does not explain the recording: its simulation leaves a residual {cost:.1} times the sensor \
-             noise's variance (cost per sample; 1 is the noise floor) {found}. It lacks an effect outside the library, \
-             or its fit ended off the optimum; read its constants and standard errors as those of a model that misfits"
+            "the exported model does not explain the recording: its simulation leaves a residual variance {cost:.1} \
+             times the sensor noise's (cost per sample; 1 is the noise floor){found}. It lacks {lacks}, or its fit \
+             ended off the optimum; read its constants and standard errors as those of a model that misfits"
         ));
     }
     Ok(id)

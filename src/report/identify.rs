@@ -157,7 +157,7 @@ fn terminal(id: &Identified, base: &Measures, augmented: Option<&Measures>) -> V
             (None, None) => "none".into(),
             // Off the noise floor "none" would claim the model is complete.
             (None, Some(cost)) => {
-                format!("none found (the model leaves {cost:.1} times the noise; see the warning)")
+                format!("none found (the model leaves {cost:.1} times the noise variance; see the warning)")
             }
         };
         out.push(format!("effect the model lacked: {selected}"));
@@ -592,7 +592,7 @@ fn markdown(id: &Identified, summary: &serde_json::Value) -> String {
             None => {
                 let misfit = id.misfit().map_or(String::new(), |c| {
                     format!(
-                        " The model still leaves {c:.1} times the noise (1 is the noise floor): it does not explain the recording, and none of the library's effects does."
+                        " The model still leaves {c:.1} times the noise variance (1 is the noise floor): it does not explain the recording, and none of the effects fitted does."
                     )
                 });
                 let _ = writeln!(
