@@ -80,8 +80,9 @@ pub use crate::identify::refine::MISFIT;
 
 /// Simulations of every recording that one identify may spend, at [`PASS_STEPS`] steps
 /// a period of the rig's fastest mode. On rigs drawn at random a fit with its diagnosis
-/// takes a median of about 100 and at most about 1100 (their iterations and candidates
-/// are capped); a rig whose every simulation is far longer than that estimate would
+/// takes a median of about 90 and at most about 9700 (their iterations and candidates
+/// are capped; the most, a refit with pivot friction that ranks the base's starts
+/// again); a rig whose every simulation is far longer than that estimate would
 /// otherwise run for hours.
 pub const PASSES: f64 = 10_000.0;
 /// Steps a period of the fastest mode that one pass is counted at: some three times
