@@ -66,9 +66,9 @@ pub(crate) fn branch_support(signals: &[Signals], identified: &[bool; 9]) -> [bo
 /// support, and mu0. The equation-error fit's flags do not hold a parameter: one it
 /// drove to a dead end (two equal exponentials, a vmax_p below every slip) is where the
 /// motion moves it. Only a vmax_p at or beyond the fastest slip with v_rel > 0 stays
-/// held (every start has it below; the ranking's or the subset's fit may move it there): beyond
-/// it only the slope of T+ is seen. `known` are the
-/// supported branches ([`branch_support`]), `fastest` that slip.
+/// held (every start has it below; the ranking's or the subset's fit may move it there):
+/// beyond it only the slope of T+ is seen. `known` are the supported branches
+/// ([`branch_support`]), `fastest` that slip.
 pub(crate) fn free_parameters(known: [bool; 2], fastest: f64, start: &[f64]) -> Vec<usize> {
     (0..9)
         .filter(|&i| match i {
@@ -165,11 +165,10 @@ pub(crate) fn at_noise_floor(cost: f64, samples: usize) -> bool {
 pub const MISFIT: f64 = 2.0;
 
 /// The refinement's start: `start` (the equation-error fit, or the refit of a model with
-/// an effect) and the `alternatives` are
-/// ranked by their rough output-error cost on a spread subset of the cycles; unless the
-/// best is at the noise floor already, each is fitted there for three iterations (in
-/// that order, until one reaches the noise floor), the best [`KEEP`] of those ten
-/// more, and the lowest end is taken (the rough cost of a
+/// an effect) and the `alternatives` are ranked by their rough output-error cost on a
+/// spread subset of the cycles; unless the best is at the noise floor already, each is
+/// fitted there for three iterations (in that order, until one reaches the noise floor),
+/// the best [`KEEP`] of those ten more, and the lowest end is taken (the rough cost of a
 /// start far from the data does not rank its valley; a few iterations do). A start whose velocity constants lie
 /// outside the speeds reached has no gradient to come back with (a vmax_p below every
 /// slip holds T+ flat), so a local fit from one start ends where that start put it.
