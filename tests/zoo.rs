@@ -1,7 +1,9 @@
 //! A small drawn set of the rig zoo (`examples/zoo`): belt rigs drawn at random from the
 //! zoo's ranges (recordings of at most 8 s), identified with the diagnosis and held to
-//! the zoo's targets one by one, and one recording of the full zoo whose refit needs the
-//! base's starts again. The full zoo is the example; this guards its bounds.
+//! the zoo's targets one by one, and recordings of the full zoo that need what a drawn
+//! set of short ones does not show (a refit from the base's starts again, a lift-off, a
+//! branch seen only at its stick limit). The full zoo is the example; this guards its
+//! bounds.
 
 #[path = "../examples/zoo/zoo.rs"]
 mod zoo;
@@ -57,4 +59,34 @@ fn a_refit_that_the_absorbed_effect_misled_finds_the_truth() {
         o.missed
     );
     assert!(!o.misfit, "the model with the effect explains the recording");
+}
+
+/// Two controls of the full zoo (seed 101) on a belt at v_b > 0, whose base fit went
+/// astray before: #102 (m 1.47 kg, k1 2164 N/m, v_b +0.196 m/s, 337 Hz, 51 s), its block
+/// off the belt for much of each slip, whose equation-error start needs the law's clamp at
+/// lift-off; and #152 (m 0.18 kg, k1 1585 N/m, v_b +0.091 m/s, 3.8 kHz, 28 s), where T+,
+/// which no cycle slips on, bounds the re-sticks, and its level, fitted from just above
+/// the force the stick phases held, brings the rest to the truth.
+#[test]
+fn controls_with_a_lift_off_and_a_bounding_branch_refine_to_the_truth() {
+    let dir = std::env::temp_dir().join(format!("frictionid-zoo-belt-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for k in [102, 152] {
+        let (d, o) = zoo::run_one(101, k, 60.0, &dir);
+        let what = format!("zoo seed 101 #{k}");
+        assert_eq!(d.effect, None, "{what}: a control");
+        assert!(o.error.is_none(), "{what}: {:?}", o.error);
+        assert_eq!(o.selected, None, "{what}: a false alarm");
+        assert!(o.cost_ratio <= 1.05, "{what}: cost {:.4} times the truth's", o.cost_ratio);
+        assert!(o.curve_error <= 0.02, "{what}: curve off by {:.2} %", 100.0 * o.curve_error);
+        assert!(
+            o.covered as f64 >= 0.9 * o.with_se as f64,
+            "{what}: {} of {}: {:?}",
+            o.covered,
+            o.with_se,
+            o.missed
+        );
+        assert!(!o.misfit, "{what}: the base model explains the recording");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -322,6 +322,14 @@ pub fn covariance(j: &DMatrix<f64>, chi2: f64, spread: &Spread) -> Option<DMatri
 /// a large relative error, a relative error below what the simulation resolves (a
 /// derivative across a kink or a switching, not a determination), or t1 and t2 that the
 /// data do not separate.
+/// The columns of a Jacobian that move the fit: those not zero against the largest
+/// (a parameter driven to its bound, or one no residual depends on, leaves zeros).
+pub(crate) fn live_columns(j: &DMatrix<f64>) -> Vec<usize> {
+    let norms: Vec<f64> = (0..j.ncols()).map(|k| j.column(k).norm()).collect();
+    let top = norms.iter().cloned().fold(0.0, f64::max);
+    (0..j.ncols()).filter(|&k| norms[k] > 1e-12 * top).collect()
+}
+
 pub fn uncertainty(
     j: &DMatrix<f64>,
     chi2: f64,
@@ -335,9 +343,7 @@ pub fn uncertainty(
     // A parameter the fit drove to its bound (a logarithm run off towards minus
     // infinity) leaves a column of zeros: it is not identified, and the others are
     // judged without it rather than all declared singular with it.
-    let norms: Vec<f64> = (0..j.ncols()).map(|k| j.column(k).norm()).collect();
-    let top = norms.iter().cloned().fold(0.0, f64::max);
-    let live: Vec<usize> = (0..j.ncols()).filter(|&k| norms[k] > 1e-12 * top).collect();
+    let live = live_columns(j);
     for k in (0..j.ncols()).filter(|k| !live.contains(k)) {
         warnings.push(Warning::new(
             About::Unidentified(free[k]),
@@ -488,8 +494,37 @@ pub fn starts(obs: &[Obs], prior: &Params, n: usize) -> Vec<Params> {
     out
 }
 
+/// The least-squares solution of `m c = rhs` under the clamp of the law (a row whose
+/// predicted magnitude `m c` is not positive has lifted off: it predicts no friction,
+/// whatever `c`), and its squared residual with the clamp. The rows it is solved on are
+/// found by iteration from those whose force stands clear of zero (|rhs| > 3, the rows
+/// being weighted by the force noise): a plain solve on every row pulls `T + mu0 dN` to
+/// zero over a lift-off, biasing mu0 and the levels far from the truth where the block
+/// spends much of its slip off the belt.
+fn clamped_solve(m: &DMatrix<f64>, rhs: &DVector<f64>) -> Option<(DVector<f64>, f64)> {
+    let mut active: Vec<usize> = (0..rhs.len()).filter(|&r| rhs[r].abs() > 3.0).collect();
+    if active.len() < m.ncols() {
+        active = (0..rhs.len()).collect();
+    }
+    let mut best: Option<(DVector<f64>, f64)> = None;
+    for _ in 0..8 {
+        let sol = m.select_rows(&active).svd(true, true).solve(&rhs.select_rows(&active), 1e-12).ok()?;
+        let g = m * &sol;
+        let res: f64 = (0..rhs.len()).map(|r| (g[r].max(0.0) - rhs[r]).powi(2)).sum();
+        if best.as_ref().is_none_or(|b| res < b.1) {
+            best = Some((sol, res));
+        }
+        let next: Vec<usize> = (0..rhs.len()).filter(|&r| g[r] > 0.0).collect();
+        if next == active || next.len() < m.ncols() {
+            break;
+        }
+        active = next;
+    }
+    best
+}
+
 /// Every point of the variable-projection grid over (t1, t2, vmax_p) with its linear
-/// solve's squared residual.
+/// solve's squared residual (with the clamp at lift-off).
 fn grid(obs: &[Obs], prior: &Params, pos: bool, neg: bool) -> Vec<(f64, Params)> {
     let stride = (obs.len() / 3000).max(1);
     let sub: Vec<&Obs> = obs.iter().step_by(stride).collect();
@@ -532,8 +567,7 @@ fn grid(obs: &[Obs], prior: &Params, pos: bool, neg: bool) -> Vec<(f64, Params)>
                     })
                     .collect();
                 let mk = m.select_columns(&keep);
-                let Ok(sol) = mk.clone().svd(true, true).solve(&rhs, 1e-12) else { continue };
-                let res = (&mk * &sol - &rhs).norm_squared();
+                let Some((sol, res)) = clamped_solve(&mk, &rhs) else { continue };
                 if res.is_finite() {
                     let mut c = [0.0; 6];
                     for (k, &col) in keep.iter().enumerate() {
@@ -588,6 +622,33 @@ mod tests {
             assert!(rel < 1e-8, "{}: {} vs {}", NAMES[i], fit.params[i], TRUTH[i]);
         }
         assert!(fit.warnings.is_empty(), "{:?}", fit.warnings);
+    }
+
+    /// Observations of a block that lifts off for a fifth of its slip (mu0 dN below -T,
+    /// friction zero there): the fit must still return the truth to round-off, and the
+    /// grid's start must already be near it; a plain linear solve over every sample
+    /// pulls T + mu0 dN to zero over the lift-off and starts far from the truth.
+    #[test]
+    fn recovers_the_law_through_a_lift_off() {
+        let mut obs = Vec::new();
+        for sign in [1.0, -1.0] {
+            for k in 0..3000 {
+                let u = 0.5 * (k as f64 / 3000.0).powi(2);
+                let dn = 2.0 + 6.0 * (0.37 * k as f64).sin();
+                let mut o = Obs { u, sign, dn, f: 0.0, weight: 1.0, phase: k / 20 };
+                o.f = predict(&TRUTH, &o);
+                obs.push(o);
+            }
+        }
+        let lifted = obs.iter().filter(|o| o.f == 0.0).count();
+        assert!(lifted > obs.len() / 6 && lifted < obs.len() / 3, "{lifted} of {} lifted off", obs.len());
+        let start = start(&obs, &[1.0; 9]);
+        assert!((start[MU0] - TRUTH[MU0]).abs() < 0.02 * TRUTH[MU0], "start {start:?}");
+        let fit = fit(&obs, &[1.0; 9]).unwrap();
+        for i in 0..9 {
+            let rel = (fit.params[i] - TRUTH[i]).abs() / TRUTH[i];
+            assert!(rel < 1e-8, "{}: {} vs {}", NAMES[i], fit.params[i], TRUTH[i]);
+        }
     }
 
     #[test]

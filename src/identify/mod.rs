@@ -107,8 +107,7 @@ pub fn all_observations(signals: &[Signals], rig: &crate::model::BeltRig) -> Vec
 /// [`stick::held_forces`]): the data say it is at least that.
 fn mirror_missing(fit: &mut Fit, held_forces: &[(f64, f64)]) {
     let mu0 = fit.params[MU0];
-    // The largest force held in stick towards v_rel < 0 (upper limit, T-) and > 0 (T+).
-    let held = |sign: f64| held_forces.iter().map(|&(f, dn)| -sign * f - mu0 * dn).fold(0.0f64, f64::max);
+    let held = |sign: f64| held_force(held_forces, mu0, sign);
     let [pos, neg] = branches_identified(&fit.identified);
     let p = &mut fit.params;
     if !pos && neg {
@@ -128,6 +127,14 @@ fn mirror_missing(fit: &mut Fit, held_forces: &[(f64, f64)]) {
             p[A2] += 0.5 * need;
         }
     }
+}
+
+/// The largest force the stick phases held towards branch `sign` (+1: T+, the lower
+/// limit; -1: T-, the upper), at `mu0`, from the (F_req, dN) of
+/// [`stick::held_forces`]: that branch's static value is at least this (0 where no stick
+/// pushes towards it).
+pub(crate) fn held_force(held_forces: &[(f64, f64)], mu0: f64, sign: f64) -> f64 {
+    held_forces.iter().map(|&(f, dn)| -sign * f - mu0 * dn).fold(0.0f64, f64::max)
 }
 
 /// The settings the validation and refinement simulate with: tight enough that the
@@ -372,8 +379,13 @@ pub fn fit_base(
         Stage::EquationError => None,
         Stage::OutputError => {
             progress("refining through the simulator (output error)");
+            // A branch the refinement could not fit mirrors the refined other one,
+            // unless the stick phases pinned its level: then the exported model is the
+            // one whose cost the refinement measured, the start's shape kept.
             let mut r = refine::refine(rig, signals, &start, &alternatives, settings)?;
-            mirror_missing(&mut r.fit, &held);
+            if !r.pinned {
+                mirror_missing(&mut r.fit, &held);
+            }
             Some(r)
         }
     };

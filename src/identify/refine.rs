@@ -4,7 +4,10 @@
 //! the fit goes on from, and how a long recording is fitted on a subset first.
 
 use super::belt_model;
-use super::fit::{base_of, uncertainty, About, Fit, Params, Spread, Warning, SPEEDS, TMIN_P, VMAX_P};
+use super::fit::{
+    base_of, live_columns, uncertainty, About, Fit, Params, Spread, Warning, A1, A2, MU0, NAMES, SPEEDS,
+    TINF_N, TMIN_P, TS_P, VMAX_P,
+};
 use super::output_error::*;
 use super::reconstruct::Signals;
 use super::shooting::{segments, Segment};
@@ -29,6 +32,9 @@ pub struct Refined {
     /// The starts it ranked (the equation-error start first): a refit of the model with
     /// an effect added ranks them again.
     pub(crate) starts: Vec<Params>,
+    /// Whether the stick phases pinned the level of a branch too few cycles slip on
+    /// (its shape is then the start's; otherwise the whole branch is a mirror).
+    pub(crate) pinned: bool,
 }
 
 impl Refined {
@@ -63,18 +69,27 @@ pub(crate) fn branch_support(signals: &[Signals], identified: &[bool; 9]) -> [bo
 }
 
 /// The free parameters of the output-error fit: every parameter of a branch the data
-/// support, and mu0. The equation-error fit's flags do not hold a parameter: one it
-/// drove to a dead end (two equal exponentials, a vmax_p below every slip) is where the
-/// motion moves it. Only a vmax_p at or beyond the fastest slip with v_rel > 0 stays
-/// held (every start has it below; the ranking's or the subset's fit may move it there):
-/// beyond it only the slope of T+ is seen. `known` are the supported branches
-/// ([`branch_support`]), `fastest` that slip.
-pub(crate) fn free_parameters(known: [bool; 2], fastest: f64, start: &[f64]) -> Vec<usize> {
+/// support, mu0, and with `levels` the level of a branch they do not (Ts_p of T+,
+/// Tinf_n of T-): a branch too few cycles slip on still bounds every stick phase from
+/// its side, and where the normal force is low at a stick (the angle body pulled back,
+/// on a belt at v_b > 0 at the end of each backward slip) that bound decides whether the
+/// block sticks or slips on; held at a mirror of the other branch it biases every
+/// parameter the fit moves. (Only the refit from the held force frees it: where no stick
+/// comes near it, its column is zero or, where a difference step just touches one,
+/// noise that keeps a fit from converging.) The equation-error fit's flags do not hold a
+/// parameter: one it drove to a dead end (two equal exponentials, a vmax_p below every
+/// slip) is where the motion moves it. Only a vmax_p at or beyond the fastest slip with
+/// v_rel > 0 stays held (every start has it below; the ranking's or the subset's fit may
+/// move it there): beyond it only the slope of T+ is seen. `known` are the supported
+/// branches ([`branch_support`]), `fastest` that slip.
+pub(crate) fn free_parameters(known: [bool; 2], fastest: f64, start: &[f64], levels: bool) -> Vec<usize> {
     (0..9)
         .filter(|&i| match i {
             2 => known[0] && start[2] < fastest,
-            0..=1 => known[0],
-            3..=7 => known[1],
+            0 => known[0] || levels,
+            1 => known[0],
+            3 => known[1] || levels,
+            4..=7 => known[1],
             _ => true,
         })
         .collect()
@@ -342,10 +357,11 @@ pub fn refine(
     let build = |p: &[f64]| belt_model(rig, &base_of(p));
     let speeds = ranges(signals);
     // Each start frees what it can move (a vmax_p it has below the fastest slip).
-    let space = |theta: Vec<f64>| {
-        let free = free_parameters(known, fastest, &theta);
+    let space_with = |theta: Vec<f64>, levels: bool| {
+        let free = free_parameters(known, fastest, &theta, levels);
         base_space(&base_of(&theta), free, speeds, &build)
     };
+    let space = |theta: Vec<f64>| space_with(theta, false);
     let as_input = |e: crate::Error| match e {
         crate::Error::Fit(m) => data_error(m),
         e => e,
@@ -367,7 +383,40 @@ pub fn refine(
     let others: Vec<Vec<f64>> = alternatives.iter().map(|p| p.to_vec()).collect();
     let theta0 = choose_start(&segs, &start.params, &others, &build, &space, settings).map_err(as_input)?;
     let moved = theta0 != start.params.to_vec();
-    let oe = fit_from(&segs, theta0, &space, settings, (!moved).then_some(first)).map_err(as_input)?;
+    let mut oe = fit_from(&segs, theta0, &space, settings, (!moved).then_some(first)).map_err(as_input)?;
+    // A misfit may be the level of a branch too few cycles slip on: it starts at a mirror
+    // of the other branch, and from far above every force it bounds it has no gradient
+    // (no stick comes near it). It is tried again from just above the largest force the
+    // stick phases held towards it, where a level too low lets the simulated block slip
+    // the wrong way, and the lower end is kept.
+    if oe.cost_per_sample > MISFIT && known != [true; 2] {
+        let held: Vec<(f64, f64)> = signals.iter().flat_map(super::stick::held_forces).collect();
+        let mut low = oe.theta.clone();
+        let [pos, neg] = [1.0, -1.0].map(|sign| 1.1 * super::held_force(&held, low[MU0], sign));
+        if !known[0] && pos > 0.0 {
+            low[TS_P] = low[TS_P].min(pos);
+        }
+        if !known[1] && neg > 0.0 {
+            let kinetic = neg - low[A1] - low[A2];
+            low[TINF_N] = low[TINF_N].min(kinetic.max(1e-3 * neg));
+        }
+        // Both ends are fitted ten iterations on the probe cycles first, so that the
+        // full refit runs only where the level's valley is lower (a misfit the level
+        // does not explain, an effect the model lacks, costs two short fits).
+        let probe = spread(&segs, PROBE);
+        let short = |theta: Vec<f64>| {
+            let until = Until { iters: 10, ftol: 1e-4, stop: None, stderr: false };
+            fit_output_error(&probe, space_with(theta, true), settings, &until, None).map(|f| f.ssr)
+        };
+        if low != oe.theta
+            && short(low.clone()).map_err(as_input)? < short(oe.theta.clone()).map_err(as_input)?
+        {
+            let retry = fit_from(&segs, low, &|t| space_with(t, true), settings, None).map_err(as_input)?;
+            if retry.ssr < oe.ssr {
+                oe = retry;
+            }
+        }
+    }
     let free = oe.free.clone();
     let params = base_of(&oe.theta);
     let j = oe.jacobian.clone().expect("asked for");
@@ -382,7 +431,16 @@ pub fn refine(
         resolution: RESOLVED * settings.rtol,
         strict: true,
     };
-    let (mut stderr, mut identified, mut cov) = uncertainty(&j, chi2, &spread, &free, &params, &mut warnings);
+    // The level of a branch too few cycles slip on ([`free_parameters`]) moved the fit
+    // where its column is not zero: it bounds stick phases that come near it.
+    let live: Vec<usize> = live_columns(&j).into_iter().map(|k| free[k]).collect();
+    let level_of = |b: usize| [TS_P, TINF_N][b];
+    let pinned: [bool; 2] = std::array::from_fn(|b| !known[b] && live.contains(&level_of(b)));
+    let mut told = Vec::new();
+    let (mut stderr, mut identified, mut cov) = uncertainty(&j, chi2, &spread, &free, &params, &mut told);
+    // (One that did not move is the mirror of the other branch, as the start had it.)
+    told.retain(|w| !(0..2).any(|b| !known[b] && w.about == About::Unidentified(level_of(b))));
+    warnings.extend(told);
     // With vmax_p held at the fastest slip, Tmin_p is the line's value there: the slope
     // is what the data determine, not the model's constant.
     if identified[TMIN_P]
@@ -397,6 +455,28 @@ pub fn refine(
         _ => false,
     };
     warnings.retain(|w| !stale(w));
+    // A branch too few cycles slip on has its level fitted with its shape held at the
+    // other branch's: a value conditional on a guess, so it has no standard error.
+    for (branch, shape) in [(0, "Tmin_p and vmax_p"), (1, "A1, A2, t1 and t2")] {
+        let level = level_of(branch);
+        if !known[branch] {
+            identified[level] = false;
+            stderr[level] = f64::NAN;
+        }
+        if pinned[branch] {
+            warnings.retain(|w| w.about != About::Unidentified(level));
+            warnings.push(Warning::new(
+                About::Unidentified(level),
+                format!(
+                    "{} is not identified: too few cycles slip on it to tell its shape ({shape} are the other branch's); \
+                     {}, which bounds every stick phase from its side, is fitted with that shape held and has no \
+                     standard error",
+                    ["T+", "T-"][branch],
+                    NAMES[level]
+                ),
+            ));
+        }
+    }
     if dropped > 0 {
         warnings.push(Warning::new(
             About::Other,
@@ -429,6 +509,7 @@ pub fn refine(
         // (Its Jacobian is in the refinement's coordinates, which no later fit shares.)
         end: oe.end.without_jacobian(),
         starts: std::iter::once(start.params).chain(alternatives).collect(),
+        pinned: pinned.contains(&true),
     })
 }
 
