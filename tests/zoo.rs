@@ -69,9 +69,27 @@ fn a_refit_that_the_absorbed_effect_misled_finds_the_truth() {
 /// the force the stick phases held, brings the rest to the truth.
 #[test]
 fn controls_with_a_lift_off_and_a_bounding_branch_refine_to_the_truth() {
-    let dir = std::env::temp_dir().join(format!("frictionid-zoo-belt-{}", std::process::id()));
+    controls_refine_to_the_truth(&[102, 152], "belt");
+}
+
+/// Two controls of the full zoo (seed 101) whose stick phases are shorter than a
+/// velocity window as quiet as a tenth of the belt speed: #24 (m 0.12 kg, k1 3755 N/m,
+/// v_b -0.030 m/s, 3.9 kHz, 11 s), 25 samples stuck, and #74 (m 0.65 kg, k1 2457 N/m,
+/// v_b -0.039 m/s, 595 Hz, 28 s), 12. Both levelled T+ off just below their fastest slip,
+/// no better than its line, and said the kink to a fraction of a percent; the truth's
+/// line goes on far beyond.
+#[test]
+fn controls_with_short_stick_phases_refine_to_the_truth() {
+    controls_refine_to_the_truth(&[24, 74], "short");
+}
+
+/// Each control `ks` of zoo seed 101: identified with the diagnosis, nothing selected,
+/// the truth's cost and curve reached, the truth within 2 of the standard errors given
+/// for 90 % of them, and no misfit.
+fn controls_refine_to_the_truth(ks: &[usize], tag: &str) {
+    let dir = std::env::temp_dir().join(format!("frictionid-zoo-{tag}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    for k in [102, 152] {
+    for &k in ks {
         let (d, o) = zoo::run_one(101, k, 60.0, &dir);
         let what = format!("zoo seed 101 #{k}");
         assert_eq!(d.effect, None, "{what}: a control");

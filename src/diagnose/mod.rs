@@ -111,6 +111,9 @@ pub struct Augmented {
     pub fit: OeFit,
     /// Base parameters after the joint refit.
     pub base: Params,
+    /// Why Tmin_p and vmax_p have no standard error, where the refit has T+ level off
+    /// inside the speeds reached no better than its line ([`refine::untold_kink`]).
+    pub untold_kink: Option<fit::Warning>,
 }
 
 impl Augmented {
@@ -452,6 +455,17 @@ pub fn diagnose(
             }
         }
     }
+    let held = {
+        let mut held = *free;
+        held[fit::VMAX_P] = false;
+        held
+    };
+    let held_space = |theta: Vec<f64>| {
+        space(Some(e), signals[0].dt, speeds, &fit::base_of(&theta), &held, fit::effect_of(&theta), &build)
+    };
+    let fastest = refine::fastest_forward_slip(signals);
+    let untold_kink =
+        if aug.capped { None } else { refine::untold_kink(&aug, &segs, &held_space, fastest, settings)? };
     let model = build(&aug.theta);
     let aug_base = fit::base_of(&aug.theta);
     // The second round: what the augmented model still leaves.
@@ -469,7 +483,7 @@ pub fn diagnose(
     Ok(Diagnosis {
         rounds,
         selected: Some(e.name().into()),
-        augmented: Some(Augmented { effect: e.name().into(), model, fit: aug, base: aug_base }),
+        augmented: Some(Augmented { effect: e.name().into(), model, fit: aug, base: aug_base, untold_kink }),
     })
 }
 

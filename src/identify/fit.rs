@@ -285,6 +285,21 @@ pub struct Spread<'a> {
 /// of the score (Liang and Zeger, Biometrika 73 (1986) 13-22; Cameron and Miller,
 /// J. Human Resources 50 (2015) 317-372). `None` when J'J is singular.
 pub fn covariance(j: &DMatrix<f64>, chi2: f64, spread: &Spread) -> Option<DMatrix<f64>> {
+    let (inv, widen) = widening(j, chi2, spread)?;
+    let mut cov = &inv * chi2;
+    let k = j.ncols();
+    for a in 0..k {
+        for b in 0..k {
+            cov[(a, b)] *= widen[a] * widen[b];
+        }
+    }
+    Some(cov)
+}
+
+/// `(J'J)^-1` and the factor that widens each parameter's classical standard error
+/// (`chi2 (J'J)^-1`) to the cluster-robust one of [`covariance`] (1 where that is
+/// narrower, or with fewer than two clusters).
+pub(crate) fn widening(j: &DMatrix<f64>, chi2: f64, spread: &Spread) -> Option<(DMatrix<f64>, Vec<f64>)> {
     let inv = j.tr_mul(j).try_inverse()?;
     let k = j.ncols();
     let mut scores: std::collections::BTreeMap<usize, DVector<f64>> = std::collections::BTreeMap::new();
@@ -296,25 +311,20 @@ pub fn covariance(j: &DMatrix<f64>, chi2: f64, spread: &Spread) -> Option<DMatri
             }
         }
     }
-    let mut cov = &inv * chi2;
     let groups = scores.len();
-    if groups >= 2 {
-        let mut b = DMatrix::zeros(k, k);
-        for g in scores.values() {
-            b += g * g.transpose();
-        }
-        let robust = &inv * (b * (groups as f64 / (groups as f64 - 1.0))) * &inv;
-        let widen: Vec<f64> = (0..k)
-            .map(|i| (robust[(i, i)] / cov[(i, i)]).max(1.0).sqrt())
-            .map(|w| if w.is_finite() { w } else { 1.0 })
-            .collect();
-        for a in 0..k {
-            for b in 0..k {
-                cov[(a, b)] *= widen[a] * widen[b];
-            }
-        }
+    if groups < 2 {
+        return Some((inv, vec![1.0; k]));
     }
-    Some(cov)
+    let mut b = DMatrix::zeros(k, k);
+    for g in scores.values() {
+        b += g * g.transpose();
+    }
+    let robust = &inv * (b * (groups as f64 / (groups as f64 - 1.0))) * &inv;
+    let widen = (0..k)
+        .map(|i| (robust[(i, i)] / (chi2 * inv[(i, i)])).max(1.0).sqrt())
+        .map(|w| if w.is_finite() { w } else { 1.0 })
+        .collect();
+    Some((inv, widen))
 }
 
 /// Standard errors from the Jacobian `j` of the scaled residuals in the logarithms of

@@ -178,8 +178,8 @@ pub fn load_signals(
                 message: format!(
                     "no stick phase: the block never moves with the belt (|v_rel| < {:.3e} m/s) for {} samples; \
                      check the belt velocity ({} m/s) and the channel scales{}",
-                    sig.info.stick_threshold,
-                    sig.info.window,
+                    sig.info.segmentation_threshold,
+                    sig.info.segmentation_window,
                     rec.v_b,
                     outlier(&rec.x).map_or(String::new(), |(i, k)| format!(
                         "; x at t = {} s (sample {}) stands {k:.0} times the noise off its neighbours: \

@@ -64,8 +64,12 @@ pub struct Processing {
     /// Noise left in the velocity and in the force after the chain.
     pub sigma_v: f64,
     pub sigma_f: f64,
-    /// |v_rel| below which the block counts as stuck, on a velocity of its own.
+    /// |v_rel| below which the block counts as stuck, on a velocity of its own, at most a
+    /// tenth of the belt speed: what tells a slip sample from a stuck one downstream.
     pub stick_threshold: f64,
+    /// The segmentation velocity's own: the stick threshold, or where the stick phases
+    /// are too short for a window that quiet, 4 of its noise's standard deviations.
+    pub segmentation_threshold: f64,
     pub segmentation_window: usize,
     /// Samples at each end of a slip phase that the equation-error fit leaves out.
     pub guard: usize,
@@ -154,7 +158,13 @@ pub fn reconstruct(rec: &Recording, rig: &RigFile) -> Result<Signals> {
     let f: Vec<f64> =
         (0..n).map(|i| r.m * a[i] + r.k1 * x[i] + r.k2 * (x[i] - y[i]) + r.c1 * (v[i] - w[i])).collect();
     let v_rel: Vec<f64> = v.iter().map(|v| v - rec.v_b).collect();
-    let Segmentation { v_rel: seg_rel, threshold: stick_threshold, sticks, .. } = seg;
+    let Segmentation {
+        v_rel: seg_rel,
+        threshold: stick_threshold,
+        detect: segmentation_threshold,
+        sticks,
+        ..
+    } = seg;
     let mut stuck_from = vec![None; n];
     for &(a, b) in &sticks {
         for slot in &mut stuck_from[a..b] {
@@ -200,6 +210,7 @@ pub fn reconstruct(rec: &Recording, rig: &RigFile) -> Result<Signals> {
             sigma_v,
             sigma_f,
             stick_threshold,
+            segmentation_threshold,
             segmentation_window: seg_window,
             guard,
         },
@@ -223,11 +234,16 @@ pub fn segmentation_window(sigma: f64, dt: f64, v_b: f64, share: f64) -> usize {
     w
 }
 
-/// Stick told from slip, and the velocity and window it was told on.
+/// Stick told from slip, and the velocity, window and threshold it was told on.
 struct Segmentation {
     window: usize,
     v_rel: Vec<f64>,
+    /// The stick threshold ([`stick_threshold`]).
     threshold: f64,
+    /// The threshold the phases were cut at: the stick threshold, or 4 sigma of the
+    /// window's noise where that is larger (windows for more than a tenth of the belt
+    /// speed).
+    detect: f64,
     sticks: Vec<(usize, usize)>,
 }
 
@@ -235,33 +251,51 @@ struct Segmentation {
 /// Savitzky-Golay derivative of the raw displacement `x` (the smoother signals of the
 /// chain would blur the ends of every stick phase over their long window). A stick phase
 /// shows only if it outlasts the window, and a window short enough for the shortest
-/// phases is noisy, so the window is the data's: the shortest window considered (its
-/// noise, 4 sigma, a tenth of the belt speed) measures the phases' typical (median)
-/// length, and the least noisy window (4 sigma at 2, 4, 7 or 10 % of the belt speed)
-/// at most half that long tells them apart, so that every phase keeps an interior
-/// clear of its smeared ends.
+/// phases is noisy, so the window is the data's: a short window (its noise, 4 sigma, a
+/// tenth of the belt speed) measures the phases' typical (median) length, and the least
+/// noisy window (4 sigma at 2, 4, 7 or 10 % of the belt speed) at most half that long
+/// tells them apart, so that every phase keeps an interior clear of its smeared ends.
+/// Where none is (at high rates and noise a stick phase can be shorter than the window
+/// of a tenth), the phases are measured again on a window for 30 % of the belt speed and
+/// the least noisy at most half their length cuts them, windows for 20 and 30 % among
+/// them: the block's speed crosses that band in slip and stays in it stuck, and 4 sigma
+/// of the window's noise keeps a stuck sample inside it.
 fn segment(x: &[f64], sigma: f64, dt: f64, v_b: f64) -> std::result::Result<Segmentation, String> {
     let at = |window: usize| -> std::result::Result<Segmentation, String> {
+        let window = window.min(x.len().max(5) | 1);
         let v = savgol::savgol_filter(x, window, 2, 1, dt)?;
         let w3 = window as f64;
         let sigma_seg = sigma * (12.0 / (w3 * (w3 * w3 - 1.0))).sqrt() / dt;
         let v_rel: Vec<f64> = v.iter().map(|v| v - v_b).collect();
         let threshold = stick_threshold(&v_rel, sigma_seg, v_b);
-        let sticks = stick_phases(&v_rel, threshold, window);
-        Ok(Segmentation { window, v_rel, threshold, sticks })
+        let detect = threshold.max(4.0 * sigma_seg);
+        let sticks = stick_phases(&v_rel, detect, window);
+        Ok(Segmentation { window, v_rel, threshold, detect, sticks })
     };
-    let windows: Vec<usize> =
-        [0.02, 0.04, 0.07, 0.1].iter().map(|&share| segmentation_window(sigma, dt, v_b, share)).collect();
-    let shortest = at(windows[3].min(x.len().max(5) | 1))?;
-    let mut lengths: Vec<usize> = shortest.sticks.iter().map(|(a, b)| b - a).collect();
-    lengths.sort_unstable();
-    let Some(&typical) = lengths.get(lengths.len() / 2) else {
+    let windows: Vec<usize> = [0.02, 0.04, 0.07, 0.1, 0.2, 0.3]
+        .iter()
+        .map(|&share| segmentation_window(sigma, dt, v_b, share))
+        .collect();
+    let typical = |s: &Segmentation| {
+        let mut lengths: Vec<usize> = s.sticks.iter().map(|(a, b)| b - a).collect();
+        lengths.sort_unstable();
+        lengths.get(lengths.len() / 2).copied()
+    };
+    let tenth = at(windows[3])?;
+    if let Some(w) = typical(&tenth).and_then(|n| windows[..4].iter().find(|&&w| 2 * w <= n)) {
+        return if *w == tenth.window { Ok(tenth) } else { at(*w) };
+    }
+    let shortest = at(windows[5])?;
+    match typical(&shortest) {
+        Some(n) => match windows.iter().find(|&&w| 2 * w <= n) {
+            Some(&w) if w != shortest.window => at(w),
+            _ => Ok(shortest),
+        },
+        // Phases only the window of a tenth sees (too short for any window to give
+        // them an interior) are cut there, as before any were found on a shorter one.
+        None if typical(&tenth).is_some() => Ok(tenth),
         // No phase at all: told on the least noisy window, for its error message.
-        return at(windows[0].min(x.len().max(5) | 1));
-    };
-    match windows.iter().find(|&&w| 2 * w <= typical) {
-        Some(&w) if w != shortest.window => at(w),
-        _ => Ok(shortest),
+        None => at(windows[0]),
     }
 }
 
@@ -358,7 +392,7 @@ impl Signals {
         [1.0, -1.0].map(|sign| {
             let mut run = 0;
             self.v_seg_rel[a..=b].iter().any(|v| {
-                run = if sign * v > self.info.stick_threshold { run + 1 } else { 0 };
+                run = if sign * v > self.info.segmentation_threshold { run + 1 } else { 0 };
                 run >= min_run
             })
         })

@@ -5,8 +5,8 @@
 
 use super::belt_model;
 use super::fit::{
-    base_of, live_columns, uncertainty, About, Fit, Params, Spread, Warning, A1, A2, MU0, NAMES, SPEEDS,
-    TINF_N, TMIN_P, TS_P, VMAX_P,
+    base_of, live_columns, uncertainty, widening, About, Fit, Params, Spread, Warning, A1, A2, MU0, NAMES,
+    SPEEDS, TINF_N, TMIN_P, TS_P, VMAX_P,
 };
 use super::output_error::*;
 use super::reconstruct::Signals;
@@ -118,6 +118,75 @@ pub(crate) fn extrapolated_kink(
          and the slope of T+ over the speeds reached is what the data determine",
     ));
     true
+}
+
+/// T+ in `theta` carried on as the line it is below vmax_p through `fastest` (vmax_p
+/// there, Tmin_p where the line is): the alternative to a kink inside the speeds
+/// reached. `None` where the line would fall below zero before it.
+pub(crate) fn carried_on(theta: &mut [f64], fastest: f64) -> Option<()> {
+    let slope = (theta[TS_P] - theta[TMIN_P]) / theta[VMAX_P];
+    let tmin = theta[TS_P] - slope * fastest;
+    (tmin > 0.0 && slope.is_finite()).then(|| {
+        theta[TMIN_P] = tmin;
+        theta[VMAX_P] = fastest;
+    })
+}
+
+/// Whether the data tell T+'s kink from the line carried on ([`carried_on`]): the line
+/// costs more than the fit by what moving vmax_p two of its standard errors would,
+/// `gap` (in the squared scaled residuals) above `4 chi2 widen`, `widen` the
+/// cluster-robust variance of vmax_p over the classical one. A standard error from the
+/// Jacobian is a promise only where the cost is quadratic; where T+ may level off
+/// anywhere from inside the speeds reached to beyond them, it is flat on one side.
+fn kink_told(gap: f64, chi2: f64, widen: f64) -> bool {
+    gap > 4.0 * chi2 * widen.max(1.0)
+}
+
+/// The warning that Tmin_p and vmax_p have no standard error, where the output-error
+/// `fit` on `segs` has T+ level off inside the speeds reached (vmax_p below `fastest`)
+/// and the data do not tell that kink from the line carried on ([`kink_told`]): the
+/// fit again from the line with vmax_p held there (`held`, the space of a theta with
+/// vmax_p at the fastest slip), five iterations, a profile. `None` where they do tell
+/// it, or vmax_p is held or beyond.
+pub(crate) fn untold_kink<'a>(
+    fit: &OeFit,
+    segs: &[Segment],
+    held: &dyn Fn(Vec<f64>) -> Space<'a>,
+    fastest: f64,
+    settings: &Settings,
+) -> Result<Option<Warning>> {
+    let (theta, vmax) = (&fit.theta, fit.theta[VMAX_P]);
+    let (Some(j), Some(k)) = (fit.jacobian.as_deref(), fit.free.iter().position(|&i| i == VMAX_P)) else {
+        return Ok(None);
+    };
+    let live = live_columns(j);
+    let Some(k) = live.iter().position(|&c| c == k).filter(|_| vmax < 0.99 * fastest) else {
+        return Ok(None);
+    };
+    let residuals = fit.end.residuals.concat();
+    let clusters = cycle_clusters(&fit.end.residuals);
+    let spread = Spread { residuals: &residuals, clusters: &clusters, resolution: 0.0, strict: true };
+    let Some((_, widen)) = widening(&j.select_columns(&live), fit.chi2, &spread) else {
+        return Ok(None);
+    };
+    let mut line = theta.clone();
+    if carried_on(&mut line, fastest).is_none() {
+        return Ok(None);
+    }
+    let until = Until { iters: 5, ftol: 1e-4, stop: None, stderr: false };
+    let gap = fit_output_error(segs, held(line), settings, &until, None)?.ssr - fit.ssr;
+    let bound = 4.0 * fit.chi2 * widen[k].powi(2);
+    Ok((!kink_told(gap, fit.chi2, widen[k].powi(2))).then(|| {
+        Warning::new(
+            About::Uncertainty,
+            format!(
+                "Tmin_p and vmax_p have no standard error: T+ levelling off at vmax_p = {vmax:.4} m/s, inside the speeds \
+                 reached (to {fastest:.4} m/s), fits no better than its line carried on through them (by {gap:.1} in \
+                 chi-square, {bound:.1} for two standard errors): the slope of T+ over the speeds reached is what the \
+                 data determine"
+            ),
+        )
+    }))
 }
 
 /// The fastest slip with v_rel > 0 among the equation-error fit's samples [m/s].
@@ -443,7 +512,19 @@ pub fn refine(
     warnings.extend(told);
     // With vmax_p held at the fastest slip, Tmin_p is the line's value there: the slope
     // is what the data determine, not the model's constant.
-    if identified[TMIN_P]
+    // So too where T+ levels off inside them, but no better than the line carried on.
+    let flat = if identified[TMIN_P] && !oe.capped {
+        untold_kink(&oe, &segs, &space, fastest, settings).map_err(as_input)?
+    } else {
+        None
+    };
+    if let Some(told) = flat {
+        for i in [TMIN_P, VMAX_P] {
+            stderr[i] = f64::NAN;
+            identified[i] = false;
+        }
+        warnings.push(told);
+    } else if identified[TMIN_P]
         && extrapolated_kink(free.contains(&VMAX_P), &params, fastest, &mut stderr, &mut warnings)
     {
         identified[TMIN_P] = false;
