@@ -80,10 +80,10 @@ pub use crate::identify::refine::MISFIT;
 
 /// Simulations of every recording that one identify may spend, at [`PASS_STEPS`] steps
 /// a period of the rig's fastest mode. On rigs drawn at random a fit with its diagnosis
-/// takes a median of about 90 and at most about 9700 (their iterations and candidates
-/// are capped; the most, a refit with pivot friction that ranks the base's starts
-/// again); a rig whose every simulation is far longer than that estimate would
-/// otherwise run for hours.
+/// takes a median of about 65 and, where a misfit base has a candidate effect's refit
+/// rank the base's starts again, thousands (their iterations and candidates are capped);
+/// a rig whose every simulation is far longer than that estimate would otherwise run
+/// for hours.
 pub const PASSES: f64 = 10_000.0;
 /// Steps a period of the fastest mode that one pass is counted at: some three times
 /// what a simulation of stick-slip takes.
