@@ -81,6 +81,17 @@ fn belt_speed_ripple_is_found() {
     check("effect_belt_speed_ripple_noisy.csv", "belt_speed_ripple", &[("eps", 0.05), ("f", 3.0)]);
 }
 
+/// On a reverse belt the stuck block moves with the ripple the other way: its phase is
+/// recovered too.
+#[test]
+fn belt_speed_ripple_is_found_on_a_reverse_belt() {
+    check(
+        "effect_belt_speed_ripple_neg_noisy.csv",
+        "belt_speed_ripple",
+        &[("eps", 0.05), ("f", 3.0), ("psi", 1.0)],
+    );
+}
+
 #[test]
 fn pivot_friction_is_found() {
     check("effect_pivot_friction_noisy.csv", "pivot_friction", &[("Fp", 0.1)]);

@@ -52,8 +52,9 @@ pub struct Residuals {
     pub breakaways: Vec<BreakawayResidual>,
     /// (w, angle-body equation residual [N]) samples.
     pub angle: Vec<(f64, f64)>,
-    /// Stick-phase displacement against the model's belt, per phase with its mean
-    /// removed: (t, residual [m], phase number).
+    /// Stick-phase displacement against the model's belt in the belt's direction (times
+    /// sgn v_b, so that a ripple of the belt speed has one phase on either belt), per
+    /// phase with its mean removed: (t, residual [m], phase number).
     pub stick: Vec<(f64, f64, usize)>,
     /// Belt speed of the stick samples, their mean magnitude [m/s]: the scale a ripple's
     /// displacement has (`v_b eps / w`).
@@ -211,7 +212,7 @@ fn compute(model: &BeltModel, signals: &[Signals], motion: bool) -> Residuals {
                         if j > s + trim {
                             xb += 0.5 * (belt(sig.t[j]) + belt(sig.t[j - 1])) * dt;
                         }
-                        (sig.t[j], sig.x_meas[j] - xb)
+                        (sig.t[j], sig.v_b.signum() * (sig.x_meas[j] - xb))
                     })
                     .collect();
                 let mean = pts.iter().map(|p| p.1).sum::<f64>() / pts.len() as f64;
