@@ -281,19 +281,24 @@ fn segment(x: &[f64], sigma: f64, dt: f64, v_b: f64) -> std::result::Result<Segm
         lengths.sort_unstable();
         lengths.get(lengths.len() / 2).copied()
     };
+    // The least noisy of `windows` at most half a typical phase `n` long.
+    let within = |n: usize, windows: &[usize]| windows.iter().copied().find(|&w| 2 * w <= n);
+    // The segmentation on window `w`: `measured` itself where it is that window.
+    let on = |measured: Segmentation, w: usize| if w == measured.window { Ok(measured) } else { at(w) };
     let tenth = at(windows[3])?;
-    if let Some(w) = typical(&tenth).and_then(|n| windows[..4].iter().find(|&&w| 2 * w <= n)) {
-        return if *w == tenth.window { Ok(tenth) } else { at(*w) };
+    let tenth_typical = typical(&tenth);
+    if let Some(w) = tenth_typical.and_then(|n| within(n, &windows[..4])) {
+        return on(tenth, w);
     }
     let shortest = at(windows[5])?;
     match typical(&shortest) {
-        Some(n) => match windows.iter().find(|&&w| 2 * w <= n) {
-            Some(&w) if w != shortest.window => at(w),
-            _ => Ok(shortest),
-        },
+        Some(n) => {
+            let w = within(n, &windows).unwrap_or(shortest.window);
+            on(shortest, w)
+        }
         // Phases only the window of a tenth sees (too short for any window to give
         // them an interior) are cut there, as before any were found on a shorter one.
-        None if typical(&tenth).is_some() => Ok(tenth),
+        None if tenth_typical.is_some() => Ok(tenth),
         // No phase at all: told on the least noisy window, for its error message.
         None => at(windows[0]),
     }

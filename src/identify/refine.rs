@@ -132,22 +132,17 @@ pub(crate) fn carried_on(theta: &mut [f64], fastest: f64) -> Option<()> {
     })
 }
 
-/// Whether the data tell T+'s kink from the line carried on ([`carried_on`]): the line
-/// costs more than the fit by what moving vmax_p two of its standard errors would,
-/// `gap` (in the squared scaled residuals) above `4 chi2 widen`, `widen` the
-/// cluster-robust variance of vmax_p over the classical one. A standard error from the
-/// Jacobian is a promise only where the cost is quadratic; where T+ may level off
-/// anywhere from inside the speeds reached to beyond them, it is flat on one side.
-fn kink_told(gap: f64, chi2: f64, widen: f64) -> bool {
-    gap > 4.0 * chi2 * widen.max(1.0)
-}
-
 /// The warning that Tmin_p and vmax_p have no standard error, where the output-error
 /// `fit` on `segs` has T+ level off inside the speeds reached (vmax_p below `fastest`)
-/// and the data do not tell that kink from the line carried on ([`kink_told`]): the
+/// and the data do not tell that kink from the line carried on ([`carried_on`]): the
 /// fit again from the line with vmax_p held there (`held`, the space of a theta with
-/// vmax_p at the fastest slip), five iterations, a profile. `None` where they do tell
-/// it, or vmax_p is held or beyond.
+/// vmax_p at the fastest slip), five iterations, a profile. The data tell the kink where
+/// the line costs more than the fit by what moving vmax_p two of its standard errors
+/// would: a gap (in the squared scaled residuals) above `4 chi2 widen^2`, `widen` the
+/// cluster-robust standard error of vmax_p over the classical one. A standard error from
+/// the Jacobian is a promise only where the cost is quadratic; where T+ may level off
+/// anywhere from inside the speeds reached to beyond them, it is flat on one side.
+/// `None` where they do tell it, or vmax_p is held or beyond.
 pub(crate) fn untold_kink<'a>(
     fit: &OeFit,
     segs: &[Segment],
@@ -176,7 +171,8 @@ pub(crate) fn untold_kink<'a>(
     let until = Until { iters: 5, ftol: 1e-4, stop: None, stderr: false };
     let gap = fit_output_error(segs, held(line), settings, &until, None)?.ssr - fit.ssr;
     let bound = 4.0 * fit.chi2 * widen[k].powi(2);
-    Ok((!kink_told(gap, fit.chi2, widen[k].powi(2))).then(|| {
+    // (A gap that is not a number tells nothing: no standard error then either.)
+    Ok((!(gap > bound)).then(|| {
         Warning::new(
             About::Uncertainty,
             format!(

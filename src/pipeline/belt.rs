@@ -271,19 +271,21 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
                 let names = a.names();
                 crate::identify::fit::judge(cov, &a.fit.theta, &names, &mut a.fit.stderr, true, &mut judged);
                 use crate::identify::fit::{TMIN_P, VMAX_P};
-                if let (true, Some(told)) = (a.fit.stderr[TMIN_P].is_finite(), a.untold_kink.clone()) {
-                    a.fit.stderr[TMIN_P] = f64::NAN;
-                    a.fit.stderr[VMAX_P] = f64::NAN;
-                    judged.push(told);
-                } else if a.fit.stderr[TMIN_P].is_finite() {
-                    let fastest = crate::identify::refine::fastest_forward_slip(&signals);
-                    crate::identify::refine::extrapolated_kink(
-                        a.fit.free.contains(&VMAX_P),
-                        &a.fit.theta,
-                        fastest,
-                        &mut a.fit.stderr,
-                        &mut judged,
-                    );
+                if a.fit.stderr[TMIN_P].is_finite() {
+                    if let Some(told) = a.untold_kink.clone() {
+                        a.fit.stderr[TMIN_P] = f64::NAN;
+                        a.fit.stderr[VMAX_P] = f64::NAN;
+                        judged.push(told);
+                    } else {
+                        let fastest = crate::identify::refine::fastest_forward_slip(&signals);
+                        crate::identify::refine::extrapolated_kink(
+                            a.fit.free.contains(&VMAX_P),
+                            &a.fit.theta,
+                            fastest,
+                            &mut a.fit.stderr,
+                            &mut judged,
+                        );
+                    }
                 }
             }
             uncertainty = judged.into_iter().map(|w| w.text).collect();
