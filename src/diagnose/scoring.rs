@@ -257,15 +257,14 @@ impl<'a> Scoring<'a> {
         // A fit that drives an effect parameter to the end of its range is ended there:
         // such a candidate is not selected (`passes`), and a parameter out there has no
         // gradient to come back with (e^-15 of its slope).
+        // (A long recording's fits go through a subset of its cycles first.)
+        let space_of = |theta: Vec<f64>| {
+            space(Some(e), dt, speeds, &fit::base_of(&theta), free, fit::effect_of(&theta), &build)
+        };
         let fit_from = |start: Evaluation, iters: u64| {
-            let start_base = fit::base_of(&start.theta);
-            oe::fit_output_error(
-                train,
-                space(Some(e), dt, speeds, &start_base, free, fit::effect_of(&start.theta), &build),
-                settings,
-                &self.until(iters, Some(dead.clone())),
-                Some(start),
-            )
+            let theta = start.theta.clone();
+            let until = self.until(iters, Some(dead.clone()));
+            refine::fit_through_subset(train, theta, &space_of, settings, &until, Some(start))
         };
         let mut c = fit_from(first, 15)?;
         // The model on the held-out part, and its cost there.

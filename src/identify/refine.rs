@@ -302,11 +302,8 @@ pub(crate) fn choose_start<'a>(
 }
 
 /// The fit on all of `segs` from `theta0` (evaluated there already as `seed`, if given),
-/// converged, with standard errors. A long recording (at least twice [`SUBSET`] cycles)
-/// is fitted first on a subset of its cycles spread over it (every k-th, k = N /
-/// SUBSET: SUBSET to 2 SUBSET - 1 of them): from that optimum, a few of the full fit's
-/// standard errors away, the fit on all cycles ends in a few iterations, where from
-/// the start every iteration on all of them would travel the whole way.
+/// converged, with standard errors: [`fit_through_subset`] to the refinement's
+/// convergence.
 pub(crate) fn fit_from<'a>(
     segs: &[Segment],
     theta0: Vec<f64>,
@@ -314,15 +311,32 @@ pub(crate) fn fit_from<'a>(
     settings: &Settings,
     seed: Option<Evaluation>,
 ) -> Result<OeFit> {
+    fit_through_subset(segs, theta0, space, settings, &Until::converged(REFINE_ITERS), seed)
+}
+
+/// The fit on all of `segs` from `theta0` (evaluated there already as `seed`, if given)
+/// until `until` ends it. A long recording (at least twice [`SUBSET`] cycles) is fitted
+/// first on a subset of its cycles spread over it (every k-th, k = N / SUBSET: SUBSET to
+/// 2 SUBSET - 1 of them), under the same `until`: from that optimum, a few of the full
+/// fit's standard errors away, the fit on all cycles ends in a few iterations, where
+/// from the start every iteration on all of them would travel the whole way.
+pub(crate) fn fit_through_subset<'a>(
+    segs: &[Segment],
+    theta0: Vec<f64>,
+    space: &dyn Fn(Vec<f64>) -> Space<'a>,
+    settings: &Settings,
+    until: &Until,
+    seed: Option<Evaluation>,
+) -> Result<OeFit> {
     let stride = segs.len() / SUBSET;
     let (theta0, seed) = if stride >= 2 {
         let subset = spread(segs, segs.len() / stride);
-        let until = Until { stderr: false, ..Until::converged(REFINE_ITERS) };
-        (fit_output_error(&subset, space(theta0), settings, &until, None)?.theta, None)
+        let on_subset = Until { stderr: false, ..until.clone() };
+        (fit_output_error(&subset, space(theta0), settings, &on_subset, None)?.theta, None)
     } else {
         (theta0, seed)
     };
-    fit_output_error(segs, space(theta0), settings, &Until::converged(REFINE_ITERS), seed)
+    fit_output_error(segs, space(theta0), settings, until, seed)
 }
 
 /// The base model's parameter space with `free` parameters, each within `ranges`.
