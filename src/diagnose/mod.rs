@@ -425,25 +425,28 @@ pub fn diagnose(
     // All data, the training part first: the round evaluated the start on both parts.
     let (mut segs, test) = split(signals, free);
     segs.extend(test);
-    use crate::identify::output_error::{fit_output_error, Until};
+    use crate::identify::output_error::{Until, REFINE_ITERS};
     let space_of = |theta: Vec<f64>| {
         space(Some(e), signals[0].dt, speeds, &fit::base_of(&theta), free, fit::effect_of(&theta), &build)
     };
-    let mut aug = fit_output_error(
+    // Converged as the refinement is: a refit left at a cap has no standard errors, and
+    // its cost is not the model's.
+    let mut aug = refine::fit_through_subset(
         &segs,
-        space_of(at_train.theta.clone()),
+        at_train.theta.clone(),
+        &space_of,
         settings,
-        &Until::converged(8),
+        &Until::converged(REFINE_ITERS),
         at_train.joined(at_test),
     )?;
-    // A refit that misfits ([`refine::MISFIT`]) may sit in a valley the base model's
-    // absorbing of the effect led the candidate's fit into (a T+ bent to stand in for
-    // pivot friction): the starts the refinement ranked, each with the effect at the
-    // refit's values, are ranked again as the refinement ranks them, and the refit goes
-    // on from the best, kept where it ends lower. (The rough cost does not rank their
-    // valleys, so every start gets its short fit, which with the effect in can take tens
-    // of seconds a start far off: only a misfit is worth that.)
-    if let Some(r) = refined.filter(|_| aug.cost_per_sample > refine::MISFIT) {
+    // A refit above the noise floor may sit in a valley the base model's absorbing of the
+    // effect led the candidate's fit into (a T+ bent to stand in for pivot friction, a
+    // T- whose slow exponential went to its ceiling to stand in for fade): the starts the
+    // refinement ranked, each with the effect at the refit's values, are ranked again as
+    // the refinement ranks them, and the refit goes on from the best, kept where it ends
+    // lower. (The rough cost does not rank their valleys, so every start gets its short
+    // fit, each within the work of the first's.)
+    if let Some(r) = refined.filter(|_| !refine::at_noise_floor(aug.cost_per_sample, aug.samples)) {
         let with_effect =
             |p: &Params| p.iter().chain(fit::effect_of(&aug.theta)).copied().collect::<Vec<f64>>();
         let starts: Vec<Vec<f64>> = r.starts.iter().map(with_effect).collect();

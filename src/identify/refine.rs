@@ -240,8 +240,7 @@ pub(crate) fn at_noise_floor(cost: f64, samples: usize) -> bool {
 /// residual is the model's, far beyond what an error of a few percent in the noise level
 /// read off the recording makes. Between the noise floor and this, a model may still
 /// lack something small (the diagnosis weighs that); beyond it, something is certainly
-/// missing or the fit did not reach its optimum (identify warns, and the refit of a
-/// selected effect that leaves this much ranks the base's starts again).
+/// missing or the fit did not reach its optimum (identify warns).
 pub const MISFIT: f64 = 2.0;
 
 /// The refinement's start: `start` (the equation-error fit, or the refit of a model with
@@ -277,14 +276,22 @@ pub(crate) fn choose_start<'a>(
         _ => {}
     }
     // Successive halving: every start a few iterations, then the best KEEP further.
-    let short = |p: Vec<f64>, iters: u64| {
+    let short = |p: Vec<f64>, iters: u64, settings: &Settings| {
         let until = Until { iters, ftol: 1e-4, stop: None, stderr: false };
         fit_output_error(&probe, space(p), settings, &until, None).map(|f| (f.ssr, f.theta))
     };
     // (In the order of their rough costs; one that reaches the noise floor ends the round.)
+    // Every start of the round gets the same work, as successive halving gives its arms
+    // (K. Jamieson and A. Talwalkar, AISTATS 2016): its short fit may spend up to twice
+    // the simulation steps of the first one's. A start far off needs many times that (its
+    // every nuisance solve creeps, its trial models are stiff); its fit is ranked where
+    // that work left it (a simulation past it fails, and the fit with it).
     let mut round: Vec<(f64, Vec<f64>)> = Vec::new();
+    let mut work: Option<u64> = None;
     for (_, p) in ranked {
-        let fit = short(p, 3)?;
+        let (bounded, part) = settings.with_part(work.map_or(u64::MAX, |w| 2 * w));
+        let fit = short(p, 3, &bounded)?;
+        work.get_or_insert(part.spent().max(1));
         if at_noise_floor(fit.0 / (2.0 * samples as f64), samples) {
             return Ok(fit.1);
         }
@@ -293,7 +300,7 @@ pub(crate) fn choose_start<'a>(
     round.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut best: Option<(f64, Vec<f64>)> = None;
     for (_, p) in round.into_iter().take(KEEP) {
-        let fit = short(p, 10)?;
+        let fit = short(p, 10, settings)?;
         if best.as_ref().is_none_or(|b| fit.0 < b.0) {
             best = Some(fit);
         }

@@ -80,8 +80,8 @@ pub use crate::identify::refine::MISFIT;
 
 /// Simulations of every recording that one identify may spend, at [`PASS_STEPS`] steps
 /// a period of the rig's fastest mode. On rigs drawn at random a fit with its diagnosis
-/// takes a median of about 65 and, where a misfit base has a candidate effect's refit
-/// rank the base's starts again, thousands (their iterations and candidates are capped);
+/// takes a median of about 60 and, where a selected effect's refit above the noise floor
+/// ranks the base's starts again, thousands (their iterations and candidates are capped);
 /// a rig whose every simulation is far longer than that estimate would otherwise run
 /// for hours.
 pub const PASSES: f64 = 10_000.0;

@@ -87,11 +87,21 @@ pub struct Settings {
 pub struct Budget {
     steps: u64,
     spent: std::sync::atomic::AtomicU64,
+    /// The budget this one is a part of: its runs spend that too.
+    parent: Option<std::sync::Arc<Budget>>,
 }
 
 impl Budget {
     pub fn new(steps: u64) -> std::sync::Arc<Budget> {
-        std::sync::Arc::new(Budget { steps, spent: std::sync::atomic::AtomicU64::new(0) })
+        Budget::within(None, steps)
+    }
+    /// `steps` of `parent` (if any): runs under it spend both, and stop when either is spent.
+    pub fn within(parent: Option<&std::sync::Arc<Budget>>, steps: u64) -> std::sync::Arc<Budget> {
+        std::sync::Arc::new(Budget {
+            steps,
+            spent: std::sync::atomic::AtomicU64::new(0),
+            parent: parent.cloned(),
+        })
     }
     /// The steps it allows.
     pub fn steps(&self) -> u64 {
@@ -102,11 +112,12 @@ impl Budget {
         self.spent.load(std::sync::atomic::Ordering::Relaxed)
     }
     pub fn exhausted(&self) -> bool {
-        self.spent() >= self.steps
+        self.spent() >= self.steps || self.parent.as_ref().is_some_and(|p| p.exhausted())
     }
-    /// Record `n` steps; whether the budget is spent.
+    /// Record `n` steps; whether the budget (or its parent) is spent.
     fn spend(&self, n: u64) -> bool {
-        self.spent.fetch_add(n, std::sync::atomic::Ordering::Relaxed) + n >= self.steps
+        let parent = self.parent.as_ref().is_some_and(|p| p.spend(n));
+        self.spent.fetch_add(n, std::sync::atomic::Ordering::Relaxed) + n >= self.steps || parent
     }
 }
 
@@ -168,6 +179,12 @@ impl Settings {
     pub fn with_budget(mut self, budget: std::sync::Arc<Budget>) -> Self {
         self.budget = Some(budget);
         self
+    }
+    /// These settings with `steps` of their budget (of none, if they have none) set apart
+    /// for the runs of the clones returned, and that part.
+    pub fn with_part(&self, steps: u64) -> (Self, std::sync::Arc<Budget>) {
+        let part = Budget::within(self.budget.as_ref(), steps);
+        (self.clone().with_budget(part.clone()), part)
     }
 }
 
@@ -300,6 +317,11 @@ pub fn resume<const N: usize, S: HybridSystem<N>, O: Observer<N, S::Mode>>(
         Some(m) => m,
         None => sys.initial_mode(&mut x),
     };
+    // A spent budget stops every run started after it, the short ones too (the check in
+    // the loop comes every BUDGET_BATCH steps).
+    if let Some(b) = settings.budget.as_ref().filter(|b| b.exhausted()) {
+        return Err(stop(sys, &mode, &x, &format!("the job's budget of {} steps is spent", b.steps)));
+    }
     let scales = sys.scales();
     let rtol = settings.rtol;
     let mut atol = [0.0; N];
@@ -799,7 +821,8 @@ mod tests {
     }
 
     /// Clones of one `Settings` share its budget: the second run stops when the two
-    /// together have taken the steps it allows, and says so.
+    /// together have taken the steps it allows, and says so; a part of it stops its own
+    /// runs and charges the whole.
     #[test]
     fn a_budget_is_shared_by_the_runs_of_its_settings() {
         struct Drift;
@@ -841,5 +864,14 @@ mod tests {
         let e = run(&Drift, [0.0, 0.0], 20.0, None, &settings, &mut Unit).unwrap_err();
         assert!(e.message.contains(&format!("budget of {} steps", alone + alone / 2)), "{e}");
         assert!(budget.exhausted() && e.t < 20.0);
+        // Once it is spent, a run started after it stops at once, however short.
+        assert_eq!(run(&Drift, [0.0, 0.0], 20.0, None, &settings, &mut Unit).unwrap_err().t, 0.0);
+        // A part of a budget stops its runs at its own steps and charges them to the whole.
+        let whole = Budget::new(10 * alone);
+        let (part_settings, part) = Settings::new().with_budget(whole.clone()).with_part(alone / 2);
+        let e = run(&Drift, [0.0, 0.0], 20.0, None, &part_settings, &mut Unit).unwrap_err();
+        assert!(e.t > 0.0 && e.t < 20.0 && part.exhausted() && !whole.exhausted(), "{e}");
+        assert_eq!(whole.spent(), part.spent());
+        assert_eq!(run(&Drift, [0.0, 0.0], 20.0, None, &part_settings, &mut Unit).unwrap_err().t, 0.0);
     }
 }
