@@ -188,6 +188,18 @@ fn space<'a>(
     space
 }
 
+/// [`space`] at a full `theta`: its base part the base, its effect part the start.
+fn space_at<'a>(
+    effect: Option<&dyn Effect>,
+    dt: f64,
+    speeds: refine::Ranges,
+    identified: &[bool; 9],
+    theta: &[f64],
+    build: &'a (dyn Fn(&[f64]) -> BeltModel + Sync),
+) -> Space<'a> {
+    space(effect, dt, speeds, &fit::base_of(theta), identified, fit::effect_of(theta), build)
+}
+
 /// Screen a model's residuals for every effect not already in it.
 pub fn screen(
     model: &BeltModel,
@@ -426,9 +438,7 @@ pub fn diagnose(
     let (mut segs, test) = split(signals, free);
     segs.extend(test);
     use crate::identify::output_error::{Until, REFINE_ITERS};
-    let space_of = |theta: Vec<f64>| {
-        space(Some(e), signals[0].dt, speeds, &fit::base_of(&theta), free, fit::effect_of(&theta), &build)
-    };
+    let space_of = |theta: Vec<f64>| space_at(Some(e), signals[0].dt, speeds, free, &theta, &build);
     // Converged as the refinement is: a refit left at a cap has no standard errors, and
     // its cost is not the model's.
     let mut aug = refine::fit_through_subset(
@@ -463,9 +473,7 @@ pub fn diagnose(
         held[fit::VMAX_P] = false;
         held
     };
-    let held_space = |theta: Vec<f64>| {
-        space(Some(e), signals[0].dt, speeds, &fit::base_of(&theta), &held, fit::effect_of(&theta), &build)
-    };
+    let held_space = |theta: Vec<f64>| space_at(Some(e), signals[0].dt, speeds, &held, &theta, &build);
     let fastest = refine::fastest_forward_slip(signals);
     let untold_kink =
         if aug.capped { None } else { refine::untold_kink(&aug, &segs, &held_space, fastest, settings)? };

@@ -3,7 +3,7 @@
 //! and held against the base on the BIC and on the cost of the last third.
 
 use super::effects::{Effect, Signature};
-use super::{law, space, Family, BIC_MARGIN};
+use super::{law, space, space_at, Family, BIC_MARGIN};
 use crate::error::Result;
 use crate::identify::fit::{self, Params};
 use crate::identify::output_error::{self as oe, Evaluation, OeFit, Rough, ThetaStop, Until};
@@ -214,8 +214,7 @@ impl<'a> Scoring<'a> {
         // fit starts (its velocity constants lifted by `space`). (Ranked by a rough
         // cost, see `Rough`; the start taken is then evaluated in full, from there.)
         let score = |theta: Vec<f64>| {
-            let base = fit::base_of(&theta);
-            let theta = space(Some(e), dt, speeds, &base, free, fit::effect_of(&theta), &build).theta;
+            let theta = space_at(Some(e), dt, speeds, free, &theta, &build).theta;
             (oe::rough(&build(&theta), train, settings), theta)
         };
         let evaluated = |(r, theta): (Rough, Vec<f64>)| oe::evaluate(&build, theta, train, settings, Some(r));
@@ -258,9 +257,7 @@ impl<'a> Scoring<'a> {
         // such a candidate is not selected (`passes`), and a parameter out there has no
         // gradient to come back with (e^-15 of its slope).
         // (A long recording's fits go through a subset of its cycles first.)
-        let space_of = |theta: Vec<f64>| {
-            space(Some(e), dt, speeds, &fit::base_of(&theta), free, fit::effect_of(&theta), &build)
-        };
+        let space_of = |theta: Vec<f64>| space_at(Some(e), dt, speeds, free, &theta, &build);
         let fit_from = |start: Evaluation, iters: u64| {
             let theta = start.theta.clone();
             let until = self.until(iters, Some(dead.clone()));

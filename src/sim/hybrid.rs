@@ -114,6 +114,10 @@ impl Budget {
     pub fn exhausted(&self) -> bool {
         self.spent() >= self.steps || self.parent.as_ref().is_some_and(|p| p.exhausted())
     }
+    /// What a run stopped by this budget says.
+    fn spent_message(&self) -> String {
+        format!("the job's budget of {} steps is spent", self.steps)
+    }
     /// Record `n` steps; whether the budget (or its parent) is spent.
     fn spend(&self, n: u64) -> bool {
         let parent = self.parent.as_ref().is_some_and(|p| p.spend(n));
@@ -320,7 +324,7 @@ pub fn resume<const N: usize, S: HybridSystem<N>, O: Observer<N, S::Mode>>(
     // A spent budget stops every run started after it, the short ones too (the check in
     // the loop comes every BUDGET_BATCH steps).
     if let Some(b) = settings.budget.as_ref().filter(|b| b.exhausted()) {
-        return Err(stop(sys, &mode, &x, &format!("the job's budget of {} steps is spent", b.steps)));
+        return Err(stop(sys, &mode, &x, &b.spent_message()));
     }
     let scales = sys.scales();
     let rtol = settings.rtol;
@@ -372,12 +376,7 @@ pub fn resume<const N: usize, S: HybridSystem<N>, O: Observer<N, S::Mode>>(
             obs.progress(t);
             if let Some(b) = &settings.budget {
                 if b.spend(BUDGET_BATCH) {
-                    return Err(stop(
-                        sys,
-                        &mode,
-                        &x,
-                        &format!("the job's budget of {} steps is spent", b.steps),
-                    ));
+                    return Err(stop(sys, &mode, &x, &b.spent_message()));
                 }
             }
         }
