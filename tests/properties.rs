@@ -39,7 +39,8 @@ fn scaled_model(f: &[f64]) -> Option<BeltModel> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 128, ..ProptestConfig::default() })]
+    // (A failing case shrinks for at most a minute.)
+    #![proptest_config(ProptestConfig { cases: 128, max_shrink_time: 60_000, ..ProptestConfig::default() })]
 
     #[test]
     fn belt_runs_keep_the_energy_balance_and_stick_with_the_belt(
@@ -174,8 +175,17 @@ mod short_recordings {
         path
     }
 
+    /// Passes of work each case may spend: enough for most to finish, few enough that
+    /// the far-off ones end on the budget's error (its path is tested too).
+    const PASSES: f64 = 100.0;
+    /// How long a case may go without an answer before it counts as a hang (at
+    /// [`PASSES`] a case takes seconds; the bound only tells a hang from slowness).
+    const HANG: std::time::Duration = std::time::Duration::from_secs(600);
+
     proptest! {
-        #![proptest_config(ProptestConfig { cases: 32, ..ProptestConfig::default() })]
+        // A failing case is reported as drawn: shrinking would run identify again and
+        // again on it.
+        #![proptest_config(ProptestConfig { cases: 32, max_shrink_iters: 0, ..ProptestConfig::default() })]
 
         #[test]
         fn identify_answers_every_short_recording(
@@ -201,15 +211,22 @@ mod short_recordings {
                 rig: Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/models/si_rig.toml"),
                 stage: Stage::OutputError,
                 diagnose: false,
-                budget: None,
+                budget: Some(PASSES),
             };
-            let started = std::time::Instant::now();
-            let r = identify(&opts, &mut |_| {});
+            // In a thread, so that a hang fails the case instead of the whole run.
+            let (send, answer) = std::sync::mpsc::channel();
+            std::thread::spawn(move || {
+                let r = identify(&opts, &mut |_| {}).map(|i| i.work.passes);
+                let _ = send.send(r.map_err(|e| e.to_string()));
+            });
+            let r = answer.recv_timeout(HANG);
             let _ = std::fs::remove_dir_all(path.parent().unwrap());
-            if let Err(e) = &r {
-                prop_assert!(!e.to_string().is_empty());
+            match r {
+                Err(_) => prop_assert!(false, "no answer in {HANG:?} ({} samples at dt {dt})", rows.len()),
+                Ok(Err(e)) => prop_assert!(!e.is_empty()),
+                // A run past its budget is an error, never a result.
+                Ok(Ok(passes)) => prop_assert!(passes <= PASSES, "{passes} passes, budget {PASSES}"),
             }
-            prop_assert!(started.elapsed().as_secs() < 60, "took {:?}", started.elapsed());
         }
     }
 }

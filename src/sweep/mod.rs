@@ -323,6 +323,10 @@ fn crossings<R: Rig>(rig: &R, axes: &[Axis], row: Option<f64>, line: &[Linear]) 
         let mut frequency = f64::NAN;
         while (hi - lo).abs() > 1e-10 * step {
             let mid = 0.5 * (lo + hi);
+            // (Values far larger than their step meet before 1e-10 of it.)
+            if mid == lo || mid == hi {
+                break;
+            }
             let Some(s) = growth_at(mid) else { break };
             frequency = s.frequency();
             if (s.growth() < 0.0) == (ga < 0.0) {
