@@ -526,6 +526,8 @@ pub fn refine(
     let (mut stderr, mut identified, mut cov) = uncertainty(&j, chi2, &spread, &free, &params, &mut told);
     // (One that did not move is the mirror of the other branch, as the start had it.)
     told.retain(|w| !(0..2).any(|b| !known[b] && w.about == About::Unidentified(level_of(b))));
+    // (What the start said already is said once.)
+    told.retain(|w| !warnings.contains(w));
     warnings.extend(told);
     // With vmax_p held at the fastest slip, Tmin_p is the line's value there: the slope
     // is what the data determine, not the model's constant.
