@@ -146,6 +146,10 @@ pub struct Diagnosis {
     pub rounds: Vec<Round>,
     pub selected: Option<String>,
     pub augmented: Option<Augmented>,
+    /// A base the candidates' fits led to that the base model alone fits the training
+    /// part better at, by more than BIC's margin, than from the refinement's end: the
+    /// refinement ended in another valley, and the base is refined again from there.
+    pub rebased: Option<Params>,
 }
 
 /// The parameter space of `base` with `effect` (if any) on top.
@@ -222,6 +226,10 @@ pub fn screen(
 type Chosen =
     Option<(usize, crate::identify::output_error::Evaluation, crate::identify::output_error::Evaluation)>;
 
+/// What a round found: its summary, the candidate it selected (its fit's end on both
+/// parts) and a better base ([`Diagnosis::rebased`]).
+type Found = (Round, Chosen, Option<Params>);
+
 /// One round: screen, fit the strongest candidates, select by BIC and held-out error.
 #[allow(clippy::too_many_arguments)]
 fn round(
@@ -233,7 +241,7 @@ fn round(
     free: &[bool; 9],
     refined: Option<&refine::Refined>,
     settings: &Settings,
-) -> Result<(Round, Chosen)> {
+) -> Result<Found> {
     let lib = library();
     let mut model = belt_model(rig, base);
     if let Some((e, v)) = base_effect {
@@ -268,6 +276,7 @@ fn round(
     // Each fitted candidate's scores, held against the final base below.
     let mut scored: Vec<Option<Scored>> = (0..sigs.len()).map(|_| None).collect();
     let mut base_scores = None;
+    let mut rebased = None;
     if !order.is_empty() && base_effect.is_none() {
         let Some(sc) =
             scoring::Scoring::new(rig, signals, free, base, unrefined, settings, &lib, &sigs, &sigs_u)
@@ -280,11 +289,13 @@ fn round(
                     breakaway_rmse: res.breakaway_rmse,
                 },
                 None,
+                None,
             ));
         };
         let margin = sc.margin;
         // (From the refinement's end, where it is at `base`, on the training part.)
         let mut b = sc.fit_base(base, refined.and_then(|r| r.end.on(&r.segs, &sc.train)))?;
+        let from_refinement = sc.bic(b.ssr);
         let mut held_b = sc.held_out(&b.theta);
         // Off the noise floor the z-scores do not rank signatures within a factor two
         // of the strongest (as at the floor, where a leader stands only with twice the
@@ -372,6 +383,9 @@ fn round(
             }
         }
         base_scores = Some((sc.bic(b.ssr), held_b, margin));
+        if sc.bic(b.ssr) < from_refinement - BIC_MARGIN {
+            rebased = Some(fit::base_of(&b.theta));
+        }
     }
     // Every fitted candidate scored against the final base; the lowest BIC of those
     // that pass is selected.
@@ -396,6 +410,7 @@ fn round(
     Ok((
         Round { candidates, selected, friction_rmse: res.friction_rmse, breakaway_rmse: res.breakaway_rmse },
         chosen,
+        rebased,
     ))
 }
 
@@ -426,10 +441,10 @@ pub fn diagnose(
         let unresolved = fit::SPEEDS.contains(&i) && base[i] < speeds.floor;
         identified[i] || (exercised && !unresolved)
     });
-    let (first, chosen) = round(rig, signals, None, base, unrefined, free, refined, settings)?;
+    let (first, chosen, rebased) = round(rig, signals, None, base, unrefined, free, refined, settings)?;
     let mut rounds = vec![first];
     let Some((li, at_train, at_test)) = chosen else {
-        return Ok(Diagnosis { rounds, selected: None, augmented: None });
+        return Ok(Diagnosis { rounds, selected: None, augmented: None, rebased });
     };
     let e = lib[li].as_ref();
     let fam = Family { rig, effect: Some(e) };
@@ -480,7 +495,7 @@ pub fn diagnose(
     let model = build(&aug.theta);
     let aug_base = fit::base_of(&aug.theta);
     // The second round: what the augmented model still leaves.
-    let (second, _) = round(
+    let (second, _, _) = round(
         rig,
         signals,
         Some((e, fit::effect_of(&aug.theta))),
@@ -495,6 +510,7 @@ pub fn diagnose(
         rounds,
         selected: Some(e.name().into()),
         augmented: Some(Augmented { effect: e.name().into(), model, fit: aug, base: aug_base, untold_kink }),
+        rebased,
     })
 }
 

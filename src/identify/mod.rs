@@ -392,6 +392,30 @@ pub fn fit_base(
     Ok(BaseFit { equation_error, start, refined })
 }
 
+/// The base refined again from `from`, a valley the diagnosis's fits found (the start's
+/// identified branches and warnings kept), and its ranked starts with `from` first;
+/// `None` where it does not end below the refinement `than`.
+pub fn refine_from(
+    rig: &crate::model::BeltRig,
+    signals: &[Signals],
+    start: &Fit,
+    from: &fit::Params,
+    than: &refine::Refined,
+    settings: &Settings,
+) -> Result<Option<refine::Refined>> {
+    let held: Vec<(f64, f64)> = signals.iter().flat_map(stick::held_forces).collect();
+    let mut r = refine::refine(rig, signals, &Fit { params: *from, ..start.clone() }, &[], settings)?;
+    if !r.pinned {
+        mirror_missing(&mut r.fit, &held);
+    }
+    if !(r.cost_per_sample < than.cost_per_sample) {
+        return Ok(None);
+    }
+    r.cost_per_sample_before = than.cost_per_sample_before;
+    r.starts.extend(than.starts.iter().copied());
+    Ok(Some(r))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

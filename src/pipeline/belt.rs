@@ -166,32 +166,38 @@ pub fn identify(opts: &Options, progress: &mut dyn FnMut(&str)) -> Result<Identi
     identify_with(opts, crate::io::rig::read_rig(&opts.rig)?, progress)
 }
 
-/// [`identify`] with the rig file read already (from `opts.rig`): each input is read once.
-pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str)) -> Result<Identified> {
-    let inputs: Vec<&std::path::Path> = opts.recordings.iter().map(|p| p.as_path()).collect();
-    let mut warnings = rig.unused_entries(&inputs);
-    let signals = load_signals(&opts.recordings, &rig, progress)?;
-    let passes = opts.budget.unwrap_or(PASSES);
-    let budget = budget(&signals, &rig.rig, passes);
-    let settings = sim_settings().with_budget(budget.clone());
-    let base = identify::fit_base(&rig.rig, &signals, opts.stage, &settings, progress);
-    within_budget(&budget, passes, "the base model's fit", &signals)?;
-    let BaseFit { equation_error, start, refined } = base?;
-    let last = refined.as_ref().map_or(&equation_error, |r| &r.fit);
-    within_scales(&last.params, &signals, &rig.rig)?;
+/// What one base fit exports: its model file, validated on every recording, the
+/// warnings of the fit and of the validations, and what its uncertainty tells.
+struct Exported {
+    model: ModelFile,
+    validations: Vec<Validation>,
+    warnings: Vec<String>,
+    uncertainty: Vec<String>,
+}
+
+fn exported_base(
+    rig: &RigFile,
+    signals: &[Signals],
+    last: &Fit,
+    settings: &crate::sim::Settings,
+    budget: &crate::sim::Budget,
+    passes: f64,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Exported> {
+    let mut warnings = Vec::new();
+    within_scales(&last.params, signals, &rig.rig)?;
     // What the data cannot tell of the exported model's constants: the base model's
     // until an effect is added, then the augmented fit's own.
     let uncertain = |w: &&crate::identify::fit::Warning| w.about == crate::identify::fit::About::Uncertainty;
     warnings.extend(last.warnings.iter().filter(|w| !uncertain(w)).map(|w| w.text.clone()));
-    let mut uncertainty: Vec<String> =
-        last.warnings.iter().filter(uncertain).map(|w| w.text.clone()).collect();
+    let uncertainty: Vec<String> = last.warnings.iter().filter(uncertain).map(|w| w.text.clone()).collect();
     let model = belt_model(&rig.rig, &last.params);
     progress("validating by simulation");
     let mut validations = Vec::new();
-    for s in &signals {
-        validations.push(validate::validate(&model, s, &settings));
+    for s in signals {
+        validations.push(validate::validate(&model, s, settings));
     }
-    within_budget(&budget, passes, "the validation", &signals)?;
+    within_budget(budget, passes, "the validation", signals)?;
     for v in &validations {
         if v.horizons == 0 {
             let file =
@@ -234,28 +240,71 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
             drive: None,
         },
     };
+    Ok(Exported { model, validations, warnings, uncertainty })
+}
+
+/// [`identify`] with the rig file read already (from `opts.rig`): each input is read once.
+pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str)) -> Result<Identified> {
+    let inputs: Vec<&std::path::Path> = opts.recordings.iter().map(|p| p.as_path()).collect();
+    let mut warnings = rig.unused_entries(&inputs);
+    let signals = load_signals(&opts.recordings, &rig, progress)?;
+    let passes = opts.budget.unwrap_or(PASSES);
+    let budget = budget(&signals, &rig.rig, passes);
+    let settings = sim_settings().with_budget(budget.clone());
+    let base = identify::fit_base(&rig.rig, &signals, opts.stage, &settings, progress);
+    within_budget(&budget, passes, "the base model's fit", &signals)?;
+    let BaseFit { equation_error, start, mut refined } = base?;
+    let exported = |refined: &Option<refine::Refined>, progress: &mut dyn FnMut(&str)| {
+        let last = refined.as_ref().map_or(&equation_error, |r| &r.fit);
+        exported_base(&rig, &signals, last, &settings, &budget, passes, progress)
+    };
+    let Exported { mut model, mut validations, warnings: mut base_warnings, mut uncertainty } =
+        exported(&refined, progress)?;
+    let rig_warnings = warnings.len();
     let (mut diagnosis, mut augmented_model, mut augmented_validations) = (None, None, Vec::new());
     if opts.diagnose && opts.stage == Stage::OutputError {
-        progress("diagnosing the residual");
-        let d = crate::diagnose::diagnose(
-            &rig.rig,
-            &signals,
-            &last.params,
-            &start.params,
-            &last.identified,
-            refined.as_ref(),
-            &settings,
-        );
-        within_budget(&budget, passes, "the diagnosis", &signals)?;
-        let mut d = d.map_err(|e| match e {
-            Error::Fit(message) => Error::Input(InputError {
-                file: files(&signals),
-                line: None,
-                field: None,
-                message: format!("the diagnosis could not fit a candidate: {message}"),
-            }),
-            e => e,
-        })?;
+        let diagnosed = |refined: &Option<refine::Refined>, progress: &mut dyn FnMut(&str)| {
+            progress("diagnosing the residual");
+            let last = refined.as_ref().map_or(&equation_error, |r| &r.fit);
+            let d = crate::diagnose::diagnose(
+                &rig.rig,
+                &signals,
+                &last.params,
+                &start.params,
+                &last.identified,
+                refined.as_ref(),
+                &settings,
+            );
+            within_budget(&budget, passes, "the diagnosis", &signals)?;
+            d.map_err(|e| match e {
+                Error::Fit(message) => Error::Input(InputError {
+                    file: files(&signals),
+                    line: None,
+                    field: None,
+                    message: format!("the diagnosis could not fit a candidate: {message}"),
+                }),
+                e => e,
+            })
+        };
+        let mut d = diagnosed(&refined, progress)?;
+        // A better valley of the base model itself, found by the candidates' fits: the
+        // base is refined again from there and diagnosed anew (once).
+        let again = match (d.rebased.take(), &refined) {
+            (Some(from), Some(than)) => {
+                progress("refining the base again, from where the diagnosis found it lower");
+                identify::refine_from(&rig.rig, &signals, &start, &from, than, &settings)?
+            }
+            _ => None,
+        };
+        within_budget(&budget, passes, "the base model's second refinement", &signals)?;
+        if let Some(r) = again {
+            refined = Some(r);
+            let Exported { model: m, validations: v, warnings: told, uncertainty: u } =
+                exported(&refined, progress)?;
+            (model, validations, base_warnings, uncertainty) = (m, v, told, u);
+            d = diagnosed(&refined, progress)?;
+            d.rebased = None;
+        }
         if let Some(a) = d.augmented.as_mut() {
             let mut judged = Vec::new();
             if a.fit.capped {
@@ -310,6 +359,7 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
         diagnosis = Some(d);
     }
     within_budget(&budget, passes, "the validation of the augmented model", &signals)?;
+    warnings.splice(rig_warnings..rig_warnings, base_warnings);
     warnings.extend(uncertainty);
     let work = Work {
         steps: budget.spent(),
