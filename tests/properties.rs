@@ -222,7 +222,9 @@ mod short_recordings {
             let r = answer.recv_timeout(HANG);
             let _ = std::fs::remove_dir_all(path.parent().unwrap());
             match r {
-                Err(_) => prop_assert!(false, "no answer in {HANG:?} ({} samples at dt {dt})", rows.len()),
+                Err(std::sync::mpsc::RecvTimeoutError::Timeout) =>
+                    prop_assert!(false, "no answer in {HANG:?} ({} samples at dt {dt})", rows.len()),
+                Err(_) => prop_assert!(false, "identify panicked ({} samples at dt {dt})", rows.len()),
                 Ok(Err(e)) => prop_assert!(!e.is_empty()),
                 // A run past its budget is an error, never a result.
                 Ok(Ok(passes)) => prop_assert!(passes <= PASSES, "{passes} passes, budget {PASSES}"),

@@ -146,9 +146,9 @@ pub struct Diagnosis {
     pub rounds: Vec<Round>,
     pub selected: Option<String>,
     pub augmented: Option<Augmented>,
-    /// A base the candidates' fits led to that the base model alone fits the training
-    /// part better at, by more than BIC's margin, than from the refinement's end: the
-    /// refinement ended in another valley, and the base is refined again from there.
+    /// The base parameters the candidates' fits led to, where the base model alone fits
+    /// the training part better than from the refinement's end by more than
+    /// [`BIC_MARGIN`] (the refinement ended in another valley); `None` otherwise.
     pub rebased: Option<Params>,
 }
 

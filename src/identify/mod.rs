@@ -379,40 +379,42 @@ pub fn fit_base(
         Stage::EquationError => None,
         Stage::OutputError => {
             progress("refining through the simulator (output error)");
-            // A branch the refinement could not fit mirrors the refined other one,
-            // unless the stick phases pinned its level: then the exported model is the
-            // one whose cost the refinement measured, the start's shape kept.
             let mut r = refine::refine(rig, signals, &start, &alternatives, settings)?;
-            if !r.pinned {
-                mirror_missing(&mut r.fit, &held);
-            }
+            mirror_unpinned(&mut r, &held);
             Some(r)
         }
     };
     Ok(BaseFit { equation_error, start, refined })
 }
 
+/// A branch the refinement could not fit mirrors the refined other one, unless the stick
+/// phases pinned its level: then the exported model is the one whose cost the refinement
+/// measured, the start's shape kept.
+fn mirror_unpinned(r: &mut refine::Refined, held: &[(f64, f64)]) {
+    if !r.pinned {
+        mirror_missing(&mut r.fit, held);
+    }
+}
+
 /// The base refined again from `from`, a valley the diagnosis's fits found (the start's
 /// identified branches and warnings kept), and its ranked starts with `from` first;
-/// `None` where it does not end below the refinement `than`.
+/// `None` where it does not end below the refinement `previous`.
 pub fn refine_from(
     rig: &crate::model::BeltRig,
     signals: &[Signals],
     start: &Fit,
     from: &fit::Params,
-    than: &refine::Refined,
+    previous: &refine::Refined,
     settings: &Settings,
 ) -> Result<Option<refine::Refined>> {
     let held: Vec<(f64, f64)> = signals.iter().flat_map(stick::held_forces).collect();
     let mut r = refine::refine(rig, signals, &Fit { params: *from, ..start.clone() }, &[], settings)?;
-    if !r.pinned {
-        mirror_missing(&mut r.fit, &held);
-    }
-    if !(r.cost_per_sample < than.cost_per_sample) {
+    mirror_unpinned(&mut r, &held);
+    if !(r.cost_per_sample < previous.cost_per_sample) {
         return Ok(None);
     }
-    r.cost_per_sample_before = than.cost_per_sample_before;
-    r.starts.extend(than.starts.iter().copied());
+    r.cost_per_sample_before = previous.cost_per_sample_before;
+    r.starts.extend(previous.starts.iter().copied());
     Ok(Some(r))
 }
 

@@ -29,7 +29,7 @@ pub struct Refined {
     /// The fit's segments and its end on them, for a fit that starts there.
     pub(crate) segs: Vec<Segment>,
     pub(crate) end: Evaluation,
-    /// The starts it ranked (the equation-error start first): a refit of the model with
+    /// The starts it ranked (the start it refined from first): a refit of the model with
     /// an effect added ranks them again.
     pub(crate) starts: Vec<Params>,
     /// Whether the stick phases pinned the level of a branch too few cycles slip on

@@ -290,18 +290,17 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
         // A better valley of the base model itself, found by the candidates' fits: the
         // base is refined again from there and diagnosed anew (once).
         let again = match (d.rebased.take(), &refined) {
-            (Some(from), Some(than)) => {
+            (Some(from), Some(previous)) => {
                 progress("refining the base again, from where the diagnosis found it lower");
-                identify::refine_from(&rig.rig, &signals, &start, &from, than, &settings)?
+                identify::refine_from(&rig.rig, &signals, &start, &from, previous, &settings)
             }
-            _ => None,
+            _ => Ok(None),
         };
         within_budget(&budget, passes, "the base model's second refinement", &signals)?;
-        if let Some(r) = again {
+        if let Some(r) = again? {
             refined = Some(r);
-            let Exported { model: m, validations: v, warnings: told, uncertainty: u } =
+            Exported { model, validations, warnings: base_warnings, uncertainty } =
                 exported(&refined, progress)?;
-            (model, validations, base_warnings, uncertainty) = (m, v, told, u);
             d = diagnosed(&refined, progress)?;
             d.rebased = None;
         }

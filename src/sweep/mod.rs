@@ -298,7 +298,7 @@ pub fn sweep<R: Rig>(
 }
 
 /// The values along a row where the growth rate of steady sliding changes sign,
-/// refined by bisection to 1e-10 of the step.
+/// refined by bisection to 1e-10 of the step, or until the halves meet in floating point.
 fn crossings<R: Rig>(rig: &R, axes: &[Axis], row: Option<f64>, line: &[Linear]) -> Vec<Boundary> {
     let mut r = rig.clone();
     if let (Some(v), Some(a)) = (row, axes.get(1)) {
@@ -320,7 +320,7 @@ fn crossings<R: Rig>(rig: &R, axes: &[Axis], row: Option<f64>, line: &[Linear]) 
         let (ga, gb) = (a.growth(), b.growth());
         let (mut lo, mut hi) = (w[0].values[0], w[1].values[0]);
         let step = (hi - lo).abs();
-        let mut frequency = f64::NAN;
+        let mut frequency = a.frequency();
         while (hi - lo).abs() > 1e-10 * step {
             let mid = 0.5 * (lo + hi);
             // (Values far larger than their step meet before 1e-10 of it.)
