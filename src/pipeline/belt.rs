@@ -302,7 +302,6 @@ pub fn identify_with(opts: &Options, rig: RigFile, progress: &mut dyn FnMut(&str
             Exported { model, validations, warnings: base_warnings, uncertainty } =
                 exported(&refined, progress)?;
             d = diagnosed(&refined, progress)?;
-            d.rebased = None;
         }
         if let Some(a) = d.augmented.as_mut() {
             let mut judged = Vec::new();
