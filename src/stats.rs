@@ -1,4 +1,4 @@
-//! The statistics the diagnosis rests on: normal and chi-square tails, a regression
+//! The statistics the diagnosis rests on: normal, Student's t and chi-square tails, a regression
 //! z-score, and the Ljung-Box whiteness test.
 
 use nalgebra::{DMatrix, DVector};
@@ -30,24 +30,90 @@ pub fn normal_sf(z: f64) -> f64 {
     0.5 * erfc(z / std::f64::consts::SQRT_2)
 }
 
-/// The z with P(Z > z) = p, by bisection on `normal_sf` (monotone; 1e-12 is plenty).
+/// The z with P(Z > z) = p.
 pub fn normal_isf(p: f64) -> f64 {
+    inverse_sf(&normal_sf, p, 40.0)
+}
+
+/// The x with `sf(x) = p` for a decreasing tail `sf`, by bisection on [-span, span]
+/// (1e-12 of the span is plenty).
+fn inverse_sf(sf: &dyn Fn(f64) -> f64, p: f64, span: f64) -> f64 {
     if p <= 0.0 {
-        return 40.0;
+        return span;
     }
     if p >= 1.0 {
-        return -40.0;
+        return -span;
     }
-    let (mut lo, mut hi) = (-40.0, 40.0);
+    let (mut lo, mut hi) = (-span, span);
     for _ in 0..200 {
         let mid = 0.5 * (lo + hi);
-        if normal_sf(mid) > p {
+        if sf(mid) > p {
             lo = mid;
         } else {
             hi = mid;
         }
     }
     0.5 * (lo + hi)
+}
+
+/// P(T > t) for Student's t with `dof` degrees of freedom: `I_x(dof/2, 1/2) / 2` with
+/// `x = dof / (dof + t^2)` (Abramowitz and Stegun 26.7.1, 26.5.27).
+pub fn student_sf(t: f64, dof: f64) -> f64 {
+    let tail = 0.5 * beta_i(0.5 * dof, 0.5, dof / (dof + t * t));
+    if t >= 0.0 {
+        tail
+    } else {
+        1.0 - tail
+    }
+}
+
+/// The t with P(T > t) = p for Student's t with `dof` degrees of freedom (one degree
+/// puts the 0.1 % point at 318).
+pub fn student_isf(p: f64, dof: f64) -> f64 {
+    inverse_sf(&|t| student_sf(t, dof), p, 1e7)
+}
+
+/// Regularised incomplete beta `I_x(a, b)`: its continued fraction by Lentz's method,
+/// on the side where it converges fast (Numerical Recipes §6.4, `betacf`).
+fn beta_i(a: f64, b: f64, x: f64) -> f64 {
+    if x <= 0.0 {
+        return 0.0;
+    }
+    if x >= 1.0 {
+        return 1.0;
+    }
+    let front = (ln_gamma(a + b) - ln_gamma(a) - ln_gamma(b) + a * x.ln() + b * (1.0 - x).ln()).exp();
+    if x < (a + 1.0) / (a + b + 2.0) {
+        front * beta_cf(a, b, x) / a
+    } else {
+        1.0 - front * beta_cf(b, a, 1.0 - x) / b
+    }
+}
+
+fn beta_cf(a: f64, b: f64, x: f64) -> f64 {
+    let tiny = 1e-300;
+    let clamp = |v: f64| if v.abs() < tiny { tiny } else { v };
+    let (qab, qap, qam) = (a + b, a + 1.0, a - 1.0);
+    let mut c = 1.0;
+    let mut d = 1.0 / clamp(1.0 - qab * x / qap);
+    let mut h = d;
+    for m in 1..1000 {
+        let m = m as f64;
+        let m2 = 2.0 * m;
+        let even = m * (b - m) * x / ((qam + m2) * (a + m2));
+        d = 1.0 / clamp(1.0 + even * d);
+        c = clamp(1.0 + even / c);
+        h *= d * c;
+        let odd = -(a + m) * (qab + m) * x / ((a + m2) * (qap + m2));
+        d = 1.0 / clamp(1.0 + odd * d);
+        c = clamp(1.0 + odd / c);
+        let del = d * c;
+        h *= del;
+        if (del - 1.0).abs() < 1e-15 {
+            break;
+        }
+    }
+    h
 }
 
 /// `ln Gamma(x)` for x > 0 (Lanczos, g = 7, n = 9).
@@ -231,6 +297,15 @@ mod tests {
         assert!((chi2_sf(18.307, 10.0) - 0.05).abs() < 1e-4);
         assert!((chi2_sf(3.841459, 1.0) - 0.05).abs() < 1e-5);
         assert!((chi2_sf(50.0, 20.0) - 2.1e-4).abs() < 2e-5);
+        // Student's t (A and S table 26.10): t = 5.841 at 0.5 % with 3 dof, 2.228 at
+        // 2.5 % with 10, 5.893 at 0.1 % with 5; P(T > 2) = 0.0581 with 4.
+        assert!((student_isf(0.005, 3.0) - 5.840909).abs() < 1e-5);
+        assert!((student_isf(0.025, 10.0) - 2.228139).abs() < 1e-5);
+        assert!((student_isf(0.001, 5.0) - 5.893430).abs() < 1e-5);
+        assert!((student_sf(2.0, 4.0) - 0.0580583).abs() < 1e-6);
+        assert!((student_sf(-2.0, 4.0) - 0.9419417).abs() < 1e-6);
+        // Many degrees of freedom: the normal.
+        assert!((student_isf(normal_sf(3.0), 1e6) - 3.0).abs() < 1e-4);
     }
 
     /// The autocorrelation of a sampled sine is the cosine of the lag's phase, times the

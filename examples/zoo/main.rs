@@ -28,7 +28,9 @@
 //! against the true model's on the same segments; the exercised branch's curve error
 //! over the speeds the truth reached in contact (1st to 99th percentile); how
 //! many of the parameters given a standard error hold the truth within 2 of them; the
-//! selected effect. `--only K` runs recording K alone and prints its details, `--keep
+//! selected effect, and whether the data tell the drawn effect from the base model at
+//! all (the truth's chi-square below the refined base's by more than the diagnosis's
+//! BIC margin and the effect's penalty). `--only K` runs recording K alone and prints its details, `--keep
 //! DIR` writes each recording, its rig file and its true model there.
 
 mod zoo;
@@ -188,12 +190,19 @@ fn report(indexed: &[(usize, Draw, Outcome)], seed: u64, seconds: f64) -> String
         let found = of.iter().filter(|(_, o)| o.selected.as_deref() == Some(e)).count();
         let at1: Vec<&&(Draw, Outcome)> = of.iter().filter(|(d, _)| (0.7..1.4).contains(&d.size)).collect();
         let found1 = at1.iter().filter(|(_, o)| o.selected.as_deref() == Some(e)).count();
+        let told: Vec<&&(Draw, Outcome)> = of.iter().filter(|(_, o)| o.told).collect();
+        let found_told = told.iter().filter(|(_, o)| o.selected.as_deref() == Some(e)).count();
         target(
             &format!("`{e}` found (>= 90 %)"),
             pct(found, of.len()),
             90.0,
             true,
-            format!("{found} of {} at 0.5-2x; {found1} of {} at 0.7-1.4x", of.len(), at1.len()),
+            format!(
+                "{found} of {} at 0.5-2x; {found1} of {} at 0.7-1.4x; {found_told} of the {} whose data tell it",
+                of.len(),
+                at1.len(),
+                told.len()
+            ),
         );
     }
     let sorted = |f: fn(&Outcome) -> f64| {

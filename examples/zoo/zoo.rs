@@ -219,6 +219,11 @@ pub struct Outcome {
     /// Parameters of the exercised branch and mu0 given no standard error.
     pub without_se: usize,
     pub missed: Vec<String>,
+    /// Whether the data tell the drawn effect from the base model: the truth's
+    /// chi-square below the refined base's by more than the diagnosis's BIC margin and
+    /// the effect's parameters' penalty (ln n each) on all data. (Where they do not, no
+    /// method could select it from this recording.)
+    pub told: bool,
     pub capped: bool,
     /// Whether identify warned that its model does not explain the recording.
     pub misfit: bool,
@@ -268,7 +273,14 @@ pub fn score(d: &Draw, tr: &frictionid::sim::BeltTrajectory, id: &Identified) ->
     if let Some(r) = &id.refined {
         let true_cost = r.cost_of(&d.model, &settings);
         let base = frictionid::identify::belt_model(&d.model.rig, &r.fit.params);
-        o.base_ratio = r.cost_of(&base, &settings) / true_cost;
+        let base_cost = r.cost_of(&base, &settings);
+        o.base_ratio = base_cost / true_cost;
+        let n = 2.0 * r.samples as f64;
+        let added = frictionid::diagnose::effects::library()
+            .into_iter()
+            .find(|e| Some(e.name()) == d.effect)
+            .map_or(0.0, |e| e.params().len() as f64 - e.replaces().len() as f64);
+        o.told = n * (base_cost - true_cost) > frictionid::diagnose::BIC_MARGIN + added * n.ln();
         o.cost_ratio = r.cost_of(&exported, &settings) / true_cost;
         if std::env::var_os("ZOO_COSTS").is_some() {
             let fitted = r.cost_of(&exported, &settings);

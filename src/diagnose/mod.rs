@@ -17,9 +17,11 @@
 //!    the base model, refitted on the same part, on both counts: BIC lower by more than
 //!    [`BIC_MARGIN`] (Kass and Raftery's "very strong" evidence; the Gaussian likelihood
 //!    with its variance fitted, so that a base off its noise floor counts its misfit as
-//!    noise), and a held-out cost lower by more than three standard deviations of that
-//!    cost under the noise alone (`3 sqrt(2 / N)` relative, N the held-out residuals).
-//!    Else: none. A candidate that passes is also held against its own base parameters
+//!    noise), and a held-out cost lower by more than about three standard deviations
+//!    of what a model that adds nothing gains there: the smaller of the paired bound
+//!    (segment against segment, the noise common to both models cancelling) and the
+//!    unpaired one (`3 sqrt(2 / N)` relative, N the held-out residuals), see
+//!    `scoring::HeldOut::gain`. Else: none. A candidate that passes is also held against its own base parameters
 //!    without the effect: where the base alone does better there than the base fit did,
 //!    the base is refitted from there and every candidate scored against it. The first
 //!    candidate that passes at the noise floor ends the search.
@@ -67,7 +69,8 @@ pub struct Candidate {
     /// BIC of the augmented fit minus the base fit (negative: better), against the final
     /// base of the round (refitted from a candidate's own base where that did better).
     pub delta_bic: Option<f64>,
-    /// Relative decrease of the held-out cost, and the margin it had to clear.
+    /// Relative decrease of the held-out cost, and the margin it had to clear (both
+    /// relative to the base's held-out cost).
     pub heldout_gain: Option<f64>,
     pub heldout_margin: Option<f64>,
     pub selected: bool,
@@ -292,7 +295,6 @@ fn round(
                 None,
             ));
         };
-        let margin = sc.margin;
         // (From the refinement's end, where it is at `base`, on the training part.)
         let mut b = sc.fit_base(base, refined.and_then(|r| r.end.on(&r.segs, &sc.train)))?;
         let from_refinement = sc.bic(b.ssr);
@@ -327,7 +329,7 @@ fn round(
         for (rank, &k) in order.iter().enumerate() {
             // A leader that passed with a signature at least twice the next one's
             // stands (when the z-scores rank at all): the weaker ones are not fitted.
-            let led = scored.iter().flatten().any(|c| passes(c, sc.bic(b.ssr), held_b, margin));
+            let led = scored.iter().flatten().any(|c| passes(c, sc.bic(b.ssr), &held_b));
             if !misfit && rank > 0 && led && sigs[order[0]].1.z >= 2.0 * sigs[k].1.z {
                 break;
             }
@@ -335,7 +337,7 @@ fn round(
             let (mut cs, c) = sc.candidate(k, &b, laws[k].take())?;
             // Only one that passes can be selected and refitted from its end (against a
             // base refitted below, passing only gets harder): the others' Jacobians go.
-            if !passes(&cs, sc.bic(b.ssr), held_b, margin) {
+            if !passes(&cs, sc.bic(b.ssr), &held_b) {
                 cs.train = cs.train.without_jacobian();
             }
             // A candidate that passes is checked against the base it may have found: its
@@ -344,7 +346,7 @@ fn round(
             // riding on a T- moved elsewhere); then the base is refitted from there, and
             // every candidate is scored against the better base (against the lower of
             // the two bases' held-out costs, both fits of the same model).
-            if passes(&cs, sc.bic(b.ssr), held_b, margin) {
+            if passes(&cs, sc.bic(b.ssr), &held_b) {
                 let null = fit::base_of(&c.theta);
                 let none = Family { rig, effect: None };
                 let at_null = crate::identify::output_error::evaluate(
@@ -358,7 +360,10 @@ fn round(
                     let b2 = sc.fit_base(&null, Some(at_null))?;
                     if b2.ssr < b.ssr {
                         b = b2;
-                        held_b = held_b.min(sc.held_out(&b.theta));
+                        let again = sc.held_out(&b.theta);
+                        if again.cost() < held_b.cost() {
+                            held_b = again;
+                        }
                     }
                 }
             }
@@ -370,19 +375,18 @@ fn round(
                 .enumerate()
                 .map(|(j, p)| (p.name.to_string(), c.theta[fit::N_BASE + j], c.stderr[fit::N_BASE + j]))
                 .collect();
-            cand.heldout_margin = Some(margin);
             // An effect that explains the recording, or predicts its held-out part, down
             // to the noise leaves no other one anything to explain: the rest are not
             // fitted.
-            let ends = passes(&cs, sc.bic(b.ssr), held_b, margin)
+            let ends = passes(&cs, sc.bic(b.ssr), &held_b)
                 && (refine::at_noise_floor(c.cost_per_sample, c.samples)
-                    || refine::at_noise_floor(cs.held, sc.test_samples));
+                    || refine::at_noise_floor(cs.held.cost(), sc.test_samples));
             scored[k] = Some(cs);
             if ends {
                 break;
             }
         }
-        base_scores = Some((sc.bic(b.ssr), held_b, margin));
+        base_scores = Some((sc.bic(b.ssr), held_b));
         if sc.bic(b.ssr) < from_refinement - BIC_MARGIN {
             rebased = Some(fit::base_of(&b.theta));
         }
@@ -390,14 +394,16 @@ fn round(
     // Every fitted candidate scored against the final base; the lowest BIC of those
     // that pass is selected.
     let mut best: Option<usize> = None;
-    if let Some((b_bic, held_b, margin)) = base_scores {
+    if let Some((b_bic, held_b)) = base_scores {
         for (k, (cand, sc)) in candidates.iter_mut().zip(&scored).enumerate() {
             let Some(sc) = sc else { continue };
             cand.delta_bic = Some(sc.criterion - b_bic);
-            cand.heldout_gain = Some((held_b - sc.held) / held_b.max(f64::MIN_POSITIVE));
+            let (gain, margin) = held_b.gain(&sc.held);
+            cand.heldout_gain = Some(gain);
+            cand.heldout_margin = Some(margin);
             cand.score = b_bic - sc.criterion;
             let lower = |l: usize| scored[l].as_ref().is_some_and(|l| sc.criterion < l.criterion);
-            if passes(sc, b_bic, held_b, margin) && best.is_none_or(lower) {
+            if passes(sc, b_bic, &held_b) && best.is_none_or(lower) {
                 best = Some(k);
             }
         }

@@ -15,24 +15,87 @@ use crate::model::BeltRig;
 use crate::sim::Settings;
 
 /// A fitted candidate's scores: its BIC (up to a constant common to all fits, and
-/// independent of the base), its held-out cost, whether an effect parameter ended at the
-/// end of its range, and its fit's end on the training and held-out parts.
+/// independent of the base), its held-out residuals, whether an effect parameter ended
+/// at the end of its range, and its fit's end on the training and held-out parts.
 pub(super) struct Scored {
     pub criterion: f64,
-    pub held: f64,
+    pub held: HeldOut,
     pub bounded: bool,
     pub train: Evaluation,
     pub test: Evaluation,
 }
 
-/// Whether a candidate beats a base of BIC `base_bic` and held-out cost `held_b` on both
-/// counts. (An effect whose fit ended at the end of a parameter's range, a time constant
-/// at the sampling interval, was stopped by the range, not by the data: it stands in for
-/// something else and is not selected.)
-pub(super) fn passes(c: &Scored, base_bic: f64, held_b: f64, margin: f64) -> bool {
-    !c.bounded
-        && c.criterion - base_bic < -BIC_MARGIN
-        && (held_b - c.held) / held_b.max(f64::MIN_POSITIVE) > margin
+/// A model on the held-out part: the sum of its squared scaled residuals on each
+/// held-out segment (a cycle), and the samples they score.
+#[derive(Clone, Debug)]
+pub(super) struct HeldOut {
+    ssr: Vec<f64>,
+    samples: usize,
+}
+
+/// One-sided tail of the held-out test: P(Z > 3), three standard deviations of a normal.
+const HELD_TAIL: f64 = 1.349_898_031_630_093_3e-3;
+
+impl HeldOut {
+    pub fn of(e: &Evaluation) -> HeldOut {
+        HeldOut {
+            ssr: e.residuals.iter().map(|r| r.iter().map(|x| x * x).sum()).collect(),
+            samples: e.samples,
+        }
+    }
+    /// Cost per scored sample.
+    pub fn cost(&self) -> f64 {
+        self.ssr.iter().sum::<f64>() / (2.0 * self.samples.max(1) as f64)
+    }
+    /// The relative gain of `other` over this model on the held-out part, and the margin
+    /// it must clear: the smaller of two bounds on the gain a model that adds nothing
+    /// makes, each at about three standard deviations.
+    /// - Paired: the gain is the sum over the G held-out segments of `d_s`, this model's
+    ///   squared residuals less the other's, and its bound `t se`, `se^2 = G/(G-1) sum
+    ///   (d_s - mean d)^2` the spread of that sum (each segment, a cycle, one observation
+    ///   of the difference: its noise is independent of the training fits, its initial
+    ///   state its own), `t` Student's for G-1 degrees of freedom at [`HELD_TAIL`]
+    ///   (Diebold and Mariano, J. Bus. Econ. Stat. 13 (1995) 253-263, with the segments
+    ///   as blocks). The noise both models leave cancels.
+    /// - Unpaired: three standard deviations of the held-out cost itself under the noise,
+    ///   `3 sqrt(2 / n)` relative over its n residuals. With `d = 2 r delta - delta^2`
+    ///   (delta the two predictions' difference) a model that adds nothing gains on
+    ///   average `-sum delta^2` with a spread of `2 sqrt(sum delta^2)` (unit noise), so
+    ///   this bound lies `sqrt(3 sqrt(2 n))` spreads or more above its mean: far out
+    ///   whatever the segment count, where few segments leave the paired spread unknown.
+    ///
+    /// (`other` scored on other segments: no gain, an infinite margin.)
+    pub fn gain(&self, other: &HeldOut) -> (f64, f64) {
+        let g = self.ssr.len();
+        let total: f64 = self.ssr.iter().sum();
+        if other.ssr.len() != g || other.samples != self.samples || !(total > 0.0) {
+            return (0.0, f64::INFINITY);
+        }
+        let d: Vec<f64> = self.ssr.iter().zip(&other.ssr).map(|(a, b)| a - b).collect();
+        let unpaired = 3.0 * (2.0 / (2.0 * self.samples as f64)).sqrt();
+        let gain = d.iter().sum::<f64>() / total;
+        if g < 2 {
+            return (gain, unpaired);
+        }
+        let mean = d.iter().sum::<f64>() / g as f64;
+        let var = g as f64 / (g as f64 - 1.0) * d.iter().map(|x| (x - mean).powi(2)).sum::<f64>();
+        let t = crate::stats::student_isf(HELD_TAIL, g as f64 - 1.0);
+        (gain, unpaired.min(t * var.sqrt() / total))
+    }
+    /// Whether `other` predicts the held-out part better than this model beyond its
+    /// margin ([`HeldOut::gain`]).
+    pub fn beaten_by(&self, other: &HeldOut) -> bool {
+        let (gain, margin) = self.gain(other);
+        gain > margin
+    }
+}
+
+/// Whether a candidate beats a base of BIC `base_bic` and held-out residuals `held_b` on
+/// both counts. (An effect whose fit ended at the end of a parameter's range, a time
+/// constant at the sampling interval, was stopped by the range, not by the data: it
+/// stands in for something else and is not selected.)
+pub(super) fn passes(c: &Scored, base_bic: f64, held_b: &HeldOut) -> bool {
+    !c.bounded && c.criterion - base_bic < -BIC_MARGIN && held_b.beaten_by(&c.held)
 }
 
 /// The segments the candidates are fitted on (those starting in the first two thirds of
@@ -65,9 +128,6 @@ pub(super) struct Scoring<'a> {
     pub test: Vec<Segment>,
     pub n_train: f64,
     pub test_samples: usize,
-    /// The held-out gain a candidate needs: three standard deviations of the held-out
-    /// cost under the noise alone.
-    pub margin: f64,
     score_ftol: f64,
     data_start: Params,
 }
@@ -109,7 +169,6 @@ impl<'a> Scoring<'a> {
             sigs_u,
             dt: signals[0].dt,
             speeds: refine::ranges(signals),
-            margin: 3.0 * (2.0f64 / (2.0 * test_samples as f64)).sqrt(),
             score_ftol: 0.1 * BIC_MARGIN / n_train,
             data_start: fit::start(&all_observations(signals, rig), base),
             train,
@@ -137,9 +196,10 @@ impl<'a> Scoring<'a> {
         )
     }
 
-    /// The base model's cost at `theta` on the held-out part.
-    pub fn held_out(&self, theta: &[f64]) -> f64 {
-        oe::segments_cost(&belt_model(self.rig, &fit::base_of(theta)), &self.test, self.settings)
+    /// The base model at `theta` on the held-out part.
+    pub fn held_out(&self, theta: &[f64]) -> HeldOut {
+        let model = belt_model(self.rig, &fit::base_of(theta));
+        HeldOut::of(&oe::evaluate_model(&model, Vec::new(), &self.test, self.settings, None))
     }
 
     /// BIC of a Gaussian likelihood with the variance fitted too, N ln(ssr / N), less a
@@ -299,11 +359,94 @@ impl<'a> Scoring<'a> {
         }
         let sc = Scored {
             criterion: self.bic(c.ssr) + added(e) * self.n_train.ln(),
-            held: at_test.cost_per_sample(),
+            held: HeldOut::of(&at_test),
             bounded: dead(&c.theta),
             train: c.end.clone(),
             test: at_test,
         };
         Ok((sc, c))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A base's per-segment sums of squares at a cost of 1 per sample (two residuals a
+    /// sample), and another model's on the same segments.
+    fn pair(base: Vec<f64>, other: Vec<f64>) -> (HeldOut, HeldOut) {
+        let samples = (base.iter().sum::<f64>() / 2.0).round() as usize;
+        (HeldOut { ssr: base, samples }, HeldOut { ssr: other, samples })
+    }
+
+    /// A gain the same on every segment has no spread: it clears a zero margin; one
+    /// that changes sign from segment to segment, summing to nothing, clears none.
+    #[test]
+    fn a_steady_gain_passes_and_a_wavering_one_does_not() {
+        let ssr = vec![1000.0, 1200.0, 1100.0, 1300.0, 900.0];
+        let (base, steady) = pair(ssr.clone(), ssr.iter().map(|s| s - 10.0).collect());
+        let (gain, margin) = base.gain(&steady);
+        assert!((gain - 50.0 / 5500.0).abs() < 1e-12 && margin.abs() < 1e-12);
+        let (_, wavering) =
+            pair(ssr.clone(), ssr.iter().zip([10.0, -10.0, 10.0, -10.0, 0.0]).map(|(s, d)| s + d).collect());
+        let (gain, margin) = base.gain(&wavering);
+        assert!(gain.abs() < 1e-12 && margin > 0.0);
+        assert!(!base.beaten_by(&wavering));
+    }
+
+    /// The paired margin by hand: d = (1, 2, 3), mean 2, se^2 = 3/2 (1 + 0 + 1) = 3,
+    /// t = 19.2067 (Student's, 2 degrees of freedom, at P(Z > 3); SciPy's t.isf), below
+    /// the unpaired 3 sqrt(1 / 1503) = 0.077 relative.
+    #[test]
+    fn the_margin_is_t_times_the_paired_spread() {
+        let (base, other) = pair(vec![1001.0, 1002.0, 1003.0], vec![1000.0; 3]);
+        let (gain, margin) = base.gain(&other);
+        assert!((gain - 6.0 / 3006.0).abs() < 1e-12);
+        assert!((margin - 19.206744 * 3f64.sqrt() / 3006.0).abs() < 1e-9, "{margin}");
+    }
+
+    /// Two segments cannot tell the spread of a gain (the paired bound is 21 times the
+    /// cost here): a gain of four fifths of the cost passes by the unpaired bound,
+    /// 3 sqrt(1 / 5500) = 0.040.
+    #[test]
+    fn a_large_gain_on_few_segments_passes_by_the_unpaired_bound() {
+        let (base, other) = pair(vec![5000.0, 6000.0], vec![1000.0, 1000.0]);
+        let (gain, margin) = base.gain(&other);
+        assert!((gain - 9000.0 / 11000.0).abs() < 1e-12);
+        assert!((margin - 3.0 / 5500f64.sqrt()).abs() < 1e-9, "{margin}");
+        assert!(base.beaten_by(&other));
+    }
+
+    /// Under the null (two models whose per-segment differences are noise about zero) the
+    /// test passes in about [`HELD_TAIL`] of trials: 20 000 trials of 12 segments, each
+    /// difference Gaussian, pass at 0.135 % (27 expected; within four binomial standard
+    /// deviations, 5.2). A gain of six paired spreads on 400 segments passes nearly
+    /// always (its threshold, 3.0 spreads, lies 3 below the mean gain).
+    #[test]
+    fn the_test_has_its_size_under_the_null() {
+        let (trials, g) = (20_000usize, 12usize);
+        let noise = crate::signal::noise::gaussian(trials * g, 7);
+        let passed = (0..trials)
+            .filter(|t| {
+                let (base, other) = pair(vec![100.0; g], (0..g).map(|s| 100.0 - noise[t * g + s]).collect());
+                base.beaten_by(&other)
+            })
+            .count();
+        let expected = HELD_TAIL * trials as f64;
+        assert!(
+            (passed as f64 - expected).abs() < 4.0 * expected.sqrt(),
+            "{passed} passed, {expected:.0} expected"
+        );
+        let g = 400;
+        let noise = crate::signal::noise::gaussian(100 * g, 8);
+        let shift = 6.0 / (g as f64).sqrt();
+        let passed = (0..100)
+            .filter(|t| {
+                let (base, other) =
+                    pair(vec![100.0; g], (0..g).map(|s| 100.0 - shift - noise[t * g + s]).collect());
+                base.beaten_by(&other)
+            })
+            .count();
+        assert!(passed >= 95, "{passed} of 100");
     }
 }

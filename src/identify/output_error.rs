@@ -492,6 +492,7 @@ pub(crate) fn rough(model: &BeltModel, segs: &[Segment], settings: &Settings) ->
     Rough { cost: total / (2.0 * samples.max(1) as f64), nuis: solved.into_iter().map(|s| s.0).collect() }
 }
 
+#[cfg(test)]
 /// Cost per scored sample of a model on segments, each segment's initial state solved.
 pub(crate) fn segments_cost(model: &BeltModel, segs: &[Segment], settings: &Settings) -> f64 {
     evaluate_model(model, Vec::new(), segs, settings, None).cost_per_sample()
