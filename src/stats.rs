@@ -59,6 +59,11 @@ fn inverse_sf(sf: &dyn Fn(f64) -> f64, p: f64, span: f64) -> f64 {
 /// P(T > t) for Student's t with `dof` degrees of freedom: `I_x(dof/2, 1/2) / 2` with
 /// `x = dof / (dof + t^2)` (Abramowitz and Stegun 26.7.1, 26.5.27).
 pub fn student_sf(t: f64, dof: f64) -> f64 {
+    // (Beyond 10^5 degrees of freedom t is the normal to 1e-4 of its value, and the
+    // continued fraction, which needs about sqrt(dof) terms, would run out.)
+    if dof > 1e5 {
+        return normal_sf(t);
+    }
     let tail = 0.5 * beta_i(0.5 * dof, 0.5, dof / (dof + t * t));
     if t >= 0.0 {
         tail
@@ -304,8 +309,9 @@ mod tests {
         assert!((student_isf(0.001, 5.0) - 5.893430).abs() < 1e-5);
         assert!((student_sf(2.0, 4.0) - 0.0580583).abs() < 1e-6);
         assert!((student_sf(-2.0, 4.0) - 0.9419417).abs() < 1e-6);
-        // Many degrees of freedom: the normal.
-        assert!((student_isf(normal_sf(3.0), 1e6) - 3.0).abs() < 1e-4);
+        // Many degrees of freedom: the normal (3 + 30 / (4 dof) to first order).
+        assert!((student_isf(normal_sf(3.0), 1e5) - 3.000075).abs() < 1e-5);
+        assert!((student_isf(normal_sf(3.0), 1e7) - 3.0).abs() < 1e-9);
     }
 
     /// The autocorrelation of a sampled sine is the cosine of the lag's phase, times the

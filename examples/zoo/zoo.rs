@@ -221,8 +221,8 @@ pub struct Outcome {
     pub missed: Vec<String>,
     /// Whether the data tell the drawn effect from the base model: the truth's
     /// chi-square below the refined base's by more than the diagnosis's BIC margin and
-    /// the effect's parameters' penalty (ln n each) on all data. (Where they do not, no
-    /// method could select it from this recording.)
+    /// the effect's parameters' penalty (ln n each) on all data. (Where they do not, the
+    /// BIC rule is not expected to select it: the truth itself would not pass.)
     pub told: bool,
     pub capped: bool,
     /// Whether identify warned that its model does not explain the recording.

@@ -1,9 +1,10 @@
 //! The effects of the driven-mass rig (docs/MODEL.md, the driven-mass rig: `asymmetry` and `stribeck`) and the
-//! diagnosis on its force residual, by the same rules as the belt rig's: a signature
-//! screened on the base model's residual ([`Z_SCREEN`]), a fit on the first two thirds
-//! of every recording, selection only when both the BIC ([`BIC_MARGIN`]) and the
-//! held-out cost (three standard deviations of that cost under the noise alone) say
-//! better, a refit on everything, and a second screening of what is left.
+//! diagnosis on its force residual, by the belt rig's rules: a signature screened on the
+//! base model's residual ([`Z_SCREEN`]), a fit on the first two thirds of every
+//! recording, selection only when both the BIC ([`BIC_MARGIN`]) and the held-out cost
+//! (three standard deviations of that cost under the noise alone: the belt rig's
+//! unpaired bound, since one continuous recording has no segments to pair) say better,
+//! a refit on everything, and a second screening of what is left.
 //!
 //! A measured force residual is not white (the rig has dynamics no rigid-body model
 //! holds), and counting each decimated sample as independent evidence would make any

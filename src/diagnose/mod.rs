@@ -400,7 +400,8 @@ fn round(
             cand.delta_bic = Some(sc.criterion - b_bic);
             let (gain, margin) = held_b.gain(&sc.held);
             cand.heldout_gain = Some(gain);
-            cand.heldout_margin = Some(margin);
+            // (No margin where the segments do not pair: none is told.)
+            cand.heldout_margin = margin.is_finite().then_some(margin);
             cand.score = b_bic - sc.criterion;
             let lower = |l: usize| scored[l].as_ref().is_some_and(|l| sc.criterion < l.criterion);
             if passes(sc, b_bic, &held_b) && best.is_none_or(lower) {

@@ -610,11 +610,10 @@ fn markdown(id: &Identified, summary: &serde_json::Value) -> String {
                 c.z,
                 if c.fitted { "yes" } else { "no" },
                 c.delta_bic.map_or("".into(), |v| format!("{v:.0}")),
-                c.heldout_gain.map_or("".into(), |g| format!(
-                    "{:.3} ({:.3})",
-                    g,
-                    c.heldout_margin.unwrap_or(0.0)
-                )),
+                c.heldout_gain.map_or("".into(), |g| match c.heldout_margin {
+                    Some(m) => format!("{g:.3} ({m:.3})"),
+                    None => format!("{g:.3} (no margin)"),
+                }),
                 if c.selected { "**yes**" } else { "" },
                 c.detail
             );
