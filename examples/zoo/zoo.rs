@@ -279,7 +279,7 @@ pub fn score(d: &Draw, tr: &frictionid::sim::BeltTrajectory, id: &Identified) ->
         let added = frictionid::diagnose::effects::library()
             .into_iter()
             .find(|e| Some(e.name()) == d.effect)
-            .map_or(0.0, |e| e.params().len() as f64 - e.replaces().len() as f64);
+            .map_or(0.0, |e| e.added());
         o.told = n * (base_cost - true_cost) > frictionid::diagnose::BIC_MARGIN + added * n.ln();
         o.cost_ratio = r.cost_of(&exported, &settings) / true_cost;
         if std::env::var_os("ZOO_COSTS").is_some() {

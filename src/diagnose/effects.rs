@@ -38,6 +38,10 @@ pub trait Effect: Sync + Send {
     fn replaces(&self) -> &'static [usize] {
         &[]
     }
+    /// The parameters the effect adds to the base model (less those it replaces).
+    fn added(&self) -> f64 {
+        self.params().len() as f64 - self.replaces().len() as f64
+    }
     /// Switch the effect on in `model` with values `v` (in the order of `params`).
     fn apply(&self, model: &mut BeltModel, v: &[f64]);
     /// The residual signature this effect predicts, tested on the base model's residuals.

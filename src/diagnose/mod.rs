@@ -45,7 +45,7 @@ use crate::model::{BeltModel, BeltRig};
 use crate::sim::Settings;
 use effects::{library, Effect};
 use rayon::prelude::*;
-use scoring::{added, passes, split, Scored};
+use scoring::{passes, split, Scored};
 
 /// z-score above which a signature makes its effect a candidate (one-sided p 1.3e-3).
 pub const Z_SCREEN: f64 = 3.0;
@@ -317,7 +317,7 @@ fn round(
                     laws[k] = Some((sc.law_fit(k, &at), at));
                 }
                 let criterion = |k: usize| {
-                    let p = added(lib[sigs[k].0].as_ref());
+                    let p = lib[sigs[k].0].added();
                     laws[k].as_ref().map_or(f64::INFINITY, |(l, _)| {
                         let n = l.residuals.max(1) as f64;
                         n * (2.0 * l.cost / n).max(f64::MIN_POSITIVE).ln() + p * n.ln()

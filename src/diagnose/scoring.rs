@@ -38,10 +38,7 @@ const HELD_TAIL: f64 = 1.349_898_031_630_093_3e-3;
 
 impl HeldOut {
     pub fn of(e: &Evaluation) -> HeldOut {
-        HeldOut {
-            ssr: e.residuals.iter().map(|r| r.iter().map(|x| x * x).sum()).collect(),
-            samples: e.samples,
-        }
+        HeldOut { ssr: e.segment_ssr(), samples: e.samples }
     }
     /// Cost per scored sample.
     pub fn cost(&self) -> f64 {
@@ -73,11 +70,12 @@ impl HeldOut {
         }
         let d: Vec<f64> = self.ssr.iter().zip(&other.ssr).map(|(a, b)| a - b).collect();
         let unpaired = 3.0 * (2.0 / (2.0 * self.samples as f64)).sqrt();
-        let gain = d.iter().sum::<f64>() / total;
+        let sum: f64 = d.iter().sum();
+        let gain = sum / total;
         if g < 2 {
             return (gain, unpaired);
         }
-        let mean = d.iter().sum::<f64>() / g as f64;
+        let mean = sum / g as f64;
         let var = g as f64 / (g as f64 - 1.0) * d.iter().map(|x| (x - mean).powi(2)).sum::<f64>();
         let t = crate::stats::student_isf(HELD_TAIL, g as f64 - 1.0);
         (gain, unpaired.min(t * var.sqrt() / total))
@@ -103,11 +101,6 @@ pub(super) fn passes(c: &Scored, base_bic: f64, held_b: &HeldOut) -> bool {
 pub(super) fn split(signals: &[Signals], free: &[bool; 9]) -> (Vec<Segment>, Vec<Segment>) {
     let (segs, _) = refine::fittable_segments(signals, free);
     segs.into_iter().partition(|s| s.position < 2.0 / 3.0)
-}
-
-/// The parameters an effect adds to the base model (less those it replaces).
-pub(super) fn added(e: &dyn Effect) -> f64 {
-    e.params().len() as f64 - e.replaces().len() as f64
 }
 
 /// Everything a round's candidate fits share: the training and held-out segments, the
@@ -358,7 +351,7 @@ impl<'a> Scoring<'a> {
             }
         }
         let sc = Scored {
-            criterion: self.bic(c.ssr) + added(e) * self.n_train.ln(),
+            criterion: self.bic(c.ssr) + e.added() * self.n_train.ln(),
             held: HeldOut::of(&at_test),
             bounded: dead(&c.theta),
             train: c.end.clone(),

@@ -107,10 +107,13 @@ impl Evaluation {
     pub(crate) fn without_jacobian(self) -> Evaluation {
         Evaluation { jacobian: None, ..self }
     }
+    /// The sum of the squared residuals on each segment.
+    pub(crate) fn segment_ssr(&self) -> Vec<f64> {
+        self.residuals.iter().map(|r| r.iter().map(|v| v * v).sum()).collect()
+    }
     /// Cost per scored sample.
     pub(crate) fn cost_per_sample(&self) -> f64 {
-        let ssr: f64 = self.residuals.iter().flatten().map(|r| r * r).sum();
-        ssr / (2.0 * self.samples.max(1) as f64)
+        self.segment_ssr().iter().sum::<f64>() / (2.0 * self.samples.max(1) as f64)
     }
 }
 
@@ -492,8 +495,8 @@ pub(crate) fn rough(model: &BeltModel, segs: &[Segment], settings: &Settings) ->
     Rough { cost: total / (2.0 * samples.max(1) as f64), nuis: solved.into_iter().map(|s| s.0).collect() }
 }
 
-#[cfg(test)]
 /// Cost per scored sample of a model on segments, each segment's initial state solved.
+#[cfg(test)]
 pub(crate) fn segments_cost(model: &BeltModel, segs: &[Segment], settings: &Settings) -> f64 {
     evaluate_model(model, Vec::new(), segs, settings, None).cost_per_sample()
 }

@@ -54,8 +54,7 @@ impl Refined {
         let own = evaluate_model(model, Vec::new(), &self.segs, settings, None);
         let from_fit = Rough { cost: f64::NAN, nuis: self.end.nuis.clone() };
         let warm = evaluate_model(model, Vec::new(), &self.segs, settings, Some(from_fit));
-        let ssr = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>();
-        own.residuals.iter().zip(&warm.residuals).map(|(a, b)| ssr(a).min(ssr(b))).collect()
+        own.segment_ssr().into_iter().zip(warm.segment_ssr()).map(|(a, b)| a.min(b)).collect()
     }
 }
 
