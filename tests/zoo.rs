@@ -83,6 +83,19 @@ fn controls_with_short_stick_phases_refine_to_the_truth() {
     controls_refine_to_the_truth(&[24, 74], "short");
 }
 
+/// Two controls of the full zoo (seed 101) whose velocity passes slowly through the
+/// stick band outside any stick phase: #8 (m 0.20 kg, k1 243 N/m, v_b +0.242 m/s, 3.5
+/// kHz, 35 s), a reversal at each re-stick where the unloaded block slips on forward,
+/// and #88 (m 3.70 kg, k1 56 N/m, v_b -0.090 m/s, 4.7 kHz, 53 s), a breakaway that
+/// leaves the belt at a few mm/s for tens of milliseconds. Read as stick phases, the
+/// segments started in them made the true model cost 33 and 17 000 times the noise
+/// floor; the fit then moved Ts_p by 62 standard errors on #8 and took dwell_time on
+/// #88.
+#[test]
+fn controls_with_slow_passages_of_the_stick_band_refine_to_the_truth() {
+    controls_refine_to_the_truth(&[8, 88], "passages");
+}
+
 /// Each control `ks` of zoo seed 101: identified with the diagnosis, nothing selected,
 /// the truth's cost and curve reached, the truth within 2 of the standard errors given
 /// for 90 % of them, and no misfit.

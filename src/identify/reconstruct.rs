@@ -36,8 +36,8 @@ pub struct Signals {
     /// Stick phases as sample ranges [start, end).
     pub sticks: Vec<(usize, usize)>,
     /// Distance slid since the start of the recording [m], and the stick phase (its
-    /// first sample) each stuck sample belongs to: the history `fade` and
-    /// `dwell_time` depend on.
+    /// first sample; the first part's where noise splits one) each stuck sample belongs
+    /// to: the history `fade` and `dwell_time` depend on.
     pub s_dist: Vec<f64>,
     pub stuck_from: Vec<Option<usize>>,
     /// Every breakaway located on the raw displacements ([`super::stick`]).
@@ -165,12 +165,7 @@ pub fn reconstruct(rec: &Recording, rig: &RigFile) -> Result<Signals> {
         sticks,
         ..
     } = seg;
-    let mut stuck_from = vec![None; n];
-    for &(a, b) in &sticks {
-        for slot in &mut stuck_from[a..b] {
-            *slot = Some(a);
-        }
-    }
+    let stuck_from = stuck_since(&sticks, &seg_rel, segmentation_threshold);
     // The displacement against the belt, constant in stick.
     let q: Vec<f64> = rec.x.iter().zip(&t).map(|(x, t)| x - rec.v_b * t).collect();
     let s_dist = sliding_distance(&q, &v_rel, &sticks, &stuck_from, stick_threshold, rec.dt);
@@ -325,10 +320,51 @@ fn stick_threshold(v_rel: &[f64], sigma: f64, v_b: f64) -> f64 {
     (4.0 * sigma.max(spread)).max(1e-3 * v_b.abs()).min(0.1 * v_b.abs())
 }
 
-/// Runs of `|v_rel| < threshold` at least `min_len` long: shorter runs are passages
-/// through zero (a reversal) or noise, not sticking.
+/// Runs of `|v_rel| < threshold` at least `min_len` long that the block spends stuck
+/// ([`passage`]): shorter runs are passages through zero (a reversal) or noise, not
+/// sticking.
 pub fn stick_phases(v_rel: &[f64], threshold: f64, min_len: usize) -> Vec<(usize, usize)> {
-    runs(v_rel.len(), min_len, |i| v_rel[i].abs() < threshold)
+    let all = runs(v_rel.len(), min_len, |i| v_rel[i].abs() < threshold);
+    all.into_iter().filter(|&run| !passage(v_rel, threshold, run)).collect()
+}
+
+/// The stick phase (its first sample) each sample of `sticks` is stuck in, `None` in
+/// slip. A stick phase that noise splits in two (no |v_rel| of twice the `threshold`
+/// between the parts) is stuck since its first part: `dwell_time` reads the time stuck
+/// from there.
+fn stuck_since(sticks: &[(usize, usize)], v_rel: &[f64], threshold: f64) -> Vec<Option<usize>> {
+    let mut out = vec![None; v_rel.len()];
+    let mut since = 0;
+    for (k, &(a, b)) in sticks.iter().enumerate() {
+        let split = k > 0 && v_rel[sticks[k - 1].1..a].iter().all(|v| v.abs() < 2.0 * threshold);
+        if !split {
+            since = a;
+        }
+        for slot in &mut out[a..b] {
+            *slot = Some(since);
+        }
+    }
+    out
+}
+
+/// Whether the run `[a, b)` of `|v_rel| < threshold` is a slow passage of the band, not
+/// a stick phase: a reversal whose relative velocity crosses zero at a modest
+/// acceleration, or a slip that hovers about the threshold (a breakaway whose friction
+/// hardly drops leaves the belt speed that slowly), each outlasting the window. Crossing
+/// the band at constant relative acceleration takes as long as crossing the two shells
+/// beside it, `threshold < |v_rel| < 2 threshold`; a stuck block adds its stuck time to
+/// the band alone. So a run counts as stuck only where it is more than twice as long as
+/// the shells on its two sides: the samples in the shell from it to the nearest |v_rel|
+/// of twice the threshold (none at a recording's end), those of another run in between
+/// left out (a stick phase that noise splits in two is one stick). A segment started in
+/// such a passage as if stuck cannot follow the block: its breakaway is already past, or
+/// never comes.
+fn passage(v_rel: &[f64], threshold: f64, (a, b): (usize, usize)) -> bool {
+    let shell = |side: &mut dyn Iterator<Item = usize>| {
+        side.map(|i| v_rel[i].abs()).take_while(|&v| v < 2.0 * threshold).filter(|&v| v >= threshold).count()
+    };
+    let (before, after) = (shell(&mut (0..a).rev()), shell(&mut (b..v_rel.len())));
+    b - a <= 2 * (before + after)
 }
 
 /// The runs of consecutive samples of `0..n` where `inside` holds, at least `min_len`
@@ -464,4 +500,60 @@ fn sliding_distance(
         s[i] = s[i - 1] + inc[i];
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::stick_phases;
+
+    /// v_rel sampled at 1 kHz: a slip at constant relative acceleration `a` [m/s^2] from
+    /// `from` [m/s] for `n` samples.
+    fn ramp(from: f64, a: f64, n: usize) -> Vec<f64> {
+        (0..n).map(|i| from + a * i as f64 * 1e-3).collect()
+    }
+
+    /// Band 0.01 m/s, window 5: a stick phase of 40 samples between a decelerating and an
+    /// accelerating slip is kept; a reversal through the band at 2 m/s^2 (10 samples in
+    /// it, as long as the shells beside it) and a slip hovering at 0.0085-0.0105 m/s for 50
+    /// samples are not, though both outlast the window.
+    #[test]
+    fn passages_of_the_band_are_not_stick_phases() {
+        let threshold = 0.01;
+        let mut stick = ramp(-0.2, 5.0, 40);
+        stick.extend(vec![0.0; 40]);
+        stick.extend(ramp(0.0, -5.0, 40));
+        let found = stick_phases(&stick, threshold, 5);
+        assert_eq!(found.len(), 1);
+        let (a, b) = found[0];
+        assert!(a >= 38 && b <= 82 && b - a >= 40, "{found:?}");
+
+        let reversal = ramp(-0.1, 2.0, 100);
+        let inside = reversal.iter().filter(|v| v.abs() < threshold).count();
+        assert!(inside >= 9, "{inside} samples in the band");
+        assert_eq!(stick_phases(&reversal, threshold, 5), vec![]);
+
+        let mut hover = ramp(0.1, -10.0, 9);
+        hover.extend((0..50).map(|i| 0.0095 + 0.001 * (i as f64 * 0.7).sin()));
+        hover.extend(ramp(0.012, 0.1, 200));
+        assert!(runs_below(&hover, threshold) >= 1);
+        assert_eq!(stick_phases(&hover, threshold, 5), vec![]);
+    }
+
+    /// A stick phase split by a noise spike (1.5 times the band for three samples) is
+    /// stuck since its first part; one after a slip beyond twice the band, since its own.
+    #[test]
+    fn a_stick_phase_split_by_noise_dates_from_its_first_part() {
+        let mut v = vec![0.0; 60];
+        v[20..23].fill(0.015);
+        v[40..45].fill(-0.05);
+        let sticks = stick_phases(&v, 0.01, 5);
+        assert_eq!(sticks, vec![(0, 20), (23, 40), (45, 60)]);
+        let since = super::stuck_since(&sticks, &v, 0.01);
+        assert_eq!((since[10], since[21], since[30], since[50]), (Some(0), None, Some(0), Some(45)));
+    }
+
+    /// The runs the band alone finds, before the passage test.
+    fn runs_below(v: &[f64], threshold: f64) -> usize {
+        super::runs(v.len(), 5, |i| v[i].abs() < threshold).len()
+    }
 }
