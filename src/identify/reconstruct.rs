@@ -328,15 +328,20 @@ pub fn stick_phases(v_rel: &[f64], threshold: f64, min_len: usize) -> Vec<(usize
     all.into_iter().filter(|&run| !passage(v_rel, threshold, run)).collect()
 }
 
+/// The outer edge of the stick band's shell, in stick thresholds: a slip that goes beyond
+/// it separates two stick phases; one that stays within it is noise ([`stuck_since`]),
+/// or, around a run, the part of a passage outside the band ([`passage`]).
+const SHELL: f64 = 2.0;
+
 /// The stick phase (its first sample) each sample of `sticks` is stuck in, `None` in
-/// slip. A stick phase that noise splits in two (no |v_rel| of twice the `threshold`
+/// slip. A stick phase that noise splits in two (no |v_rel| beyond the [`SHELL`]
 /// between the parts) is stuck since its first part: `dwell_time` reads the time stuck
 /// from there.
 fn stuck_since(sticks: &[(usize, usize)], v_rel: &[f64], threshold: f64) -> Vec<Option<usize>> {
     let mut out = vec![None; v_rel.len()];
     let mut since = 0;
     for (k, &(a, b)) in sticks.iter().enumerate() {
-        let split = k > 0 && v_rel[sticks[k - 1].1..a].iter().all(|v| v.abs() < 2.0 * threshold);
+        let split = k > 0 && v_rel[sticks[k - 1].1..a].iter().all(|v| v.abs() < SHELL * threshold);
         if !split {
             since = a;
         }
@@ -352,16 +357,19 @@ fn stuck_since(sticks: &[(usize, usize)], v_rel: &[f64], threshold: f64) -> Vec<
 /// acceleration, or a slip that hovers about the threshold (a breakaway whose friction
 /// hardly drops leaves the belt speed that slowly), each outlasting the window. Crossing
 /// the band at constant relative acceleration takes as long as crossing the two shells
-/// beside it, `threshold < |v_rel| < 2 threshold`; a stuck block adds its stuck time to
-/// the band alone. So a run counts as stuck only where it is more than twice as long as
-/// the shells on its two sides: the samples in the shell from it to the nearest |v_rel|
-/// of twice the threshold (none at a recording's end), those of another run in between
+/// beside it, `threshold < |v_rel| < SHELL threshold`; a stuck block adds its stuck time
+/// to the band alone. So a run counts as stuck only where it is more than twice as long
+/// as the shells on its two sides: the samples in the shell from it to the nearest
+/// |v_rel| beyond it (none at a recording's end), those of another run in between
 /// left out (a stick phase that noise splits in two is one stick). A segment started in
 /// such a passage as if stuck cannot follow the block: its breakaway is already past, or
 /// never comes.
 fn passage(v_rel: &[f64], threshold: f64, (a, b): (usize, usize)) -> bool {
     let shell = |side: &mut dyn Iterator<Item = usize>| {
-        side.map(|i| v_rel[i].abs()).take_while(|&v| v < 2.0 * threshold).filter(|&v| v >= threshold).count()
+        side.map(|i| v_rel[i].abs())
+            .take_while(|&v| v < SHELL * threshold)
+            .filter(|&v| v >= threshold)
+            .count()
     };
     let (before, after) = (shell(&mut (0..a).rev()), shell(&mut (b..v_rel.len())));
     b - a <= 2 * (before + after)
