@@ -5,7 +5,7 @@
 //!    effect's signature ([`effects`]): a z-score from a regression on thinned samples
 //!    (one every derivative window plus guard band, so that neighbouring samples, which
 //!    the filters correlate, do not count twice). An effect whose z exceeds
-//!    [`Z_SCREEN`] becomes a candidate. A base model off its noise floor makes every
+//!    [`Z_CANDIDATE`] becomes a candidate (the tests that follow select). A base model off its noise floor makes every
 //!    signature that could be measured a candidate, the strongest on either the refined
 //!    base or the equation-error one first (each may have absorbed the effect in its own
 //!    way); those within a factor two of the strongest, which such z-scores do not
@@ -47,8 +47,16 @@ use effects::{library, Effect};
 use rayon::prelude::*;
 use scoring::{passes, split, Scored};
 
-/// z-score above which a signature makes its effect a candidate (one-sided p 1.3e-3).
+/// z-score above which a signature is said to show (one-sided p 1.3e-3): what
+/// `validate` flags and a report lists as left.
 pub const Z_SCREEN: f64 = 3.0;
+/// z-score above which a signature makes its effect a candidate (one-sided p 0.067).
+/// Lower than [`Z_SCREEN`]: a candidate is only fitted, and is selected only by the BIC
+/// and held-out tests, which hold false alarms to their own levels. The z-scores, on
+/// residuals thinned to one sample per derivative window, are far weaker tests than the
+/// fits (a Stribeck curve at half the sweep's size shows at z 1.9 on T+ and clears both
+/// tests by far): the screen only spares the fits of signatures that do not show.
+pub const Z_CANDIDATE: f64 = 1.5;
 /// BIC decrease an effect must bring.
 pub const BIC_MARGIN: f64 = 10.0;
 /// Candidates fitted per round, strongest signatures first, when the base model is at
@@ -269,8 +277,13 @@ fn round(
     // every effect whose signature could be measured on either base is a candidate,
     // strongest first, and the search ends at the first that explains the recording.
     let strength = |k: usize| if misfit { sigs[k].1.z.max(sigs_u[k].1.z) } else { sigs[k].1.z };
-    let present =
-        |k: usize| if misfit { sigs[k].1.measured || sigs_u[k].1.measured } else { strength(k) > Z_SCREEN };
+    let present = |k: usize| {
+        if misfit {
+            sigs[k].1.measured || sigs_u[k].1.measured
+        } else {
+            strength(k) > Z_CANDIDATE
+        }
+    };
     let mut order: Vec<usize> = (0..sigs.len()).filter(|&k| present(k)).collect();
     order.sort_by(|&a, &b| strength(b).total_cmp(&strength(a)));
     if !misfit {
