@@ -2,7 +2,7 @@
 //! zoo's ranges (recordings of at most 8 s), identified with the diagnosis and held to
 //! the zoo's targets one by one, and recordings of the full zoo that need what a drawn
 //! set of short ones does not show (a refit from the base's starts again, a lift-off, a
-//! branch seen only at its stick limit). The full zoo is the example; this guards its
+//! branch seen only at its stick limit, an effect whose signature is weak). The full zoo is the example; this guards its
 //! bounds.
 
 #[path = "../examples/zoo/zoo.rs"]
@@ -94,6 +94,30 @@ fn controls_with_short_stick_phases_refine_to_the_truth() {
 #[test]
 fn controls_with_slow_passages_of_the_stick_band_refine_to_the_truth() {
     controls_refine_to_the_truth(&[8, 88], "passages");
+}
+
+/// A Stribeck curve at 0.76 times the sweep's size whose signature on T+ shows at z 2.4,
+/// below what `validate` flags: a candidate all the same, fitted, and selected by the BIC
+/// and held-out tests (zoo seed 101 #73: m 0.21 kg, k1 544 N/m, v_b -0.112 m/s, 1.1
+/// kHz, 31 s).
+#[test]
+fn a_stribeck_curve_whose_signature_is_weak_is_found() {
+    let dir = std::env::temp_dir().join(format!("frictionid-zoo-stribeck-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (d, o) = zoo::run_one(101, 73, 60.0, &dir);
+    let _ = std::fs::remove_dir_all(&dir);
+    assert_eq!(d.effect, Some("stribeck"));
+    assert!(o.error.is_none(), "{:?}", o.error);
+    assert_eq!(o.selected.as_deref(), Some("stribeck"));
+    assert!(o.cost_ratio <= 1.05, "cost {:.4} times the truth's", o.cost_ratio);
+    assert!(o.curve_error <= 0.02, "curve off by {:.2} %", 100.0 * o.curve_error);
+    assert!(
+        o.with_se > 0 && o.covered as f64 >= 0.9 * o.with_se as f64,
+        "{} of {}: {:?}",
+        o.covered,
+        o.with_se,
+        o.missed
+    );
 }
 
 /// Each control `ks` of zoo seed 101: identified with the diagnosis, nothing selected,
