@@ -41,23 +41,8 @@ fn drawn_controls_meet_the_zoo_targets() {
 /// truth's valley (zoo seed 101 #143: m 2.15 kg, k1 237 N/m, v_b -0.273 m/s, 1.5 kHz, 37 s).
 #[test]
 fn a_refit_that_the_absorbed_effect_misled_finds_the_truth() {
-    let dir = std::env::temp_dir().join(format!("frictionid-zoo-refit-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let (d, o) = zoo::run_one(101, 143, 60.0, &dir);
-    let _ = std::fs::remove_dir_all(&dir);
-    assert_eq!(d.effect, Some("pivot_friction"));
-    assert!(o.error.is_none(), "{:?}", o.error);
-    assert_eq!(o.selected.as_deref(), Some("pivot_friction"));
+    let o = effect_found(143, "pivot_friction");
     assert!(o.base_ratio > 100.0, "the base model alone: {:.1} times the truth's cost", o.base_ratio);
-    assert!(o.cost_ratio <= 1.05, "cost {:.4} times the truth's", o.cost_ratio);
-    assert!(o.curve_error <= 0.02, "curve off by {:.2} %", 100.0 * o.curve_error);
-    assert!(
-        o.with_se > 0 && o.covered as f64 >= 0.9 * o.with_se as f64,
-        "{} of {}: {:?}",
-        o.covered,
-        o.with_se,
-        o.missed
-    );
     assert!(!o.misfit, "the model with the effect explains the recording");
 }
 
@@ -102,13 +87,20 @@ fn controls_with_slow_passages_of_the_stick_band_refine_to_the_truth() {
 /// kHz, 31 s).
 #[test]
 fn a_stribeck_curve_whose_signature_is_weak_is_found() {
-    let dir = std::env::temp_dir().join(format!("frictionid-zoo-stribeck-{}", std::process::id()));
+    effect_found(73, "stribeck");
+}
+
+/// Recording `k` of zoo seed 101, which carries `effect`: identified with the diagnosis,
+/// that effect selected, the truth's cost and curve reached, and the truth within 2 of
+/// the standard errors given for 90 % of them.
+fn effect_found(k: usize, effect: &str) -> zoo::Outcome {
+    let dir = std::env::temp_dir().join(format!("frictionid-zoo-{effect}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let (d, o) = zoo::run_one(101, 73, 60.0, &dir);
+    let (d, o) = zoo::run_one(101, k, 60.0, &dir);
     let _ = std::fs::remove_dir_all(&dir);
-    assert_eq!(d.effect, Some("stribeck"));
+    assert_eq!(d.effect, Some(effect));
     assert!(o.error.is_none(), "{:?}", o.error);
-    assert_eq!(o.selected.as_deref(), Some("stribeck"));
+    assert_eq!(o.selected.as_deref(), Some(effect));
     assert!(o.cost_ratio <= 1.05, "cost {:.4} times the truth's", o.cost_ratio);
     assert!(o.curve_error <= 0.02, "curve off by {:.2} %", 100.0 * o.curve_error);
     assert!(
@@ -118,6 +110,7 @@ fn a_stribeck_curve_whose_signature_is_weak_is_found() {
         o.with_se,
         o.missed
     );
+    o
 }
 
 /// Each control `ks` of zoo seed 101: identified with the diagnosis, nothing selected,
