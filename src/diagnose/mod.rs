@@ -23,8 +23,9 @@
 //!    unpaired one (`3 sqrt(2 / N)` relative, N the held-out residuals), see
 //!    `scoring::HeldOut::gain`. Else: none. A candidate that passes is also held against its own base parameters
 //!    without the effect: where the base alone does better there than the base fit did,
-//!    the base is refitted from there and every candidate scored against it. The first
-//!    candidate that passes at the noise floor ends the search.
+//!    the base is refitted from there and every candidate scored against it. Where the
+//!    base is at the noise floor, the first candidate that passes there ends the search;
+//!    off it every candidate is fitted.
 //! 3. **Refit and second round.** The selected effect is refitted on all data; the
 //!    augmented model's residuals are screened again to say whether anything is left.
 
@@ -390,8 +391,13 @@ fn round(
                 .collect();
             // An effect that explains the recording, or predicts its held-out part, down
             // to the noise leaves no other one anything to explain: the rest are not
-            // fitted.
-            let ends = passes(&cs, sc.bic(b.ssr), &held_b)
+            // fitted. (Only where the z-scores rank, at the noise floor. Off it they do
+            // not, and the floor, read off the recording's own noise level, is a few
+            // percent wide: a stribeck fitted first on a frictional_memory's recording
+            // reaches it at 1.17 times the truth's cost, which the memory fit after it
+            // reaches. There every measured candidate is fitted and the BIC selects.)
+            let ends = !misfit
+                && passes(&cs, sc.bic(b.ssr), &held_b)
                 && (refine::at_noise_floor(c.cost_per_sample, c.samples)
                     || refine::at_noise_floor(cs.held.cost(), sc.test_samples));
             scored[k] = Some(cs);
