@@ -2,8 +2,8 @@
 //! zoo's ranges (recordings of at most 8 s), identified with the diagnosis and held to
 //! the zoo's targets one by one, and recordings of the full zoo that need what a drawn
 //! set of short ones does not show (a refit from the base's starts again, a lift-off, a
-//! branch seen only at its stick limit, an effect whose signature is weak). The full zoo is the example; this guards its
-//! bounds.
+//! branch seen only at its stick limit, an effect whose signature is weak). The full
+//! zoo is the example; this guards its bounds.
 
 #[path = "../examples/zoo/zoo.rs"]
 mod zoo;

@@ -5,12 +5,13 @@
 //!    effect's signature ([`effects`]): a z-score from a regression on thinned samples
 //!    (one every derivative window plus guard band, so that neighbouring samples, which
 //!    the filters correlate, do not count twice). An effect whose z exceeds
-//!    [`Z_CANDIDATE`] becomes a candidate (the tests that follow select). A base model off its noise floor makes every
-//!    signature that could be measured a candidate, the strongest on either the refined
-//!    base or the equation-error one first (each may have absorbed the effect in its own
-//!    way); those within a factor two of the strongest, which such z-scores do not
-//!    rank, in the order of their law fits' BIC ([`law`]: base and effect fitted
-//!    together by equation error, on the same friction residuals for all).
+//!    [`Z_CANDIDATE`] becomes a candidate (the tests that follow select). A base model
+//!    off its noise floor makes every signature that could be measured a candidate,
+//!    the strongest on either the refined base or the equation-error one first (each
+//!    may have absorbed the effect in its own way); those within a factor two of the
+//!    strongest, which such z-scores do not rank, in the order of their law fits' BIC
+//!    ([`law`]: base and effect fitted together by equation error, on the same
+//!    friction residuals for all).
 //! 2. **Scoring.** Each candidate is fitted on top of the base model by output error
 //!    (its parameters and the base's, jointly) on the first two thirds of every
 //!    recording, and scored on the held-out last third. It is selected only if it beats
@@ -276,7 +277,7 @@ fn round(
     // the z-scores on it (which take the residual for white noise) neither rank nor
     // screen the signatures (a lag of the wrong sign, where the base absorbed it): then
     // every effect whose signature could be measured on either base is a candidate,
-    // strongest first, and the search ends at the first that explains the recording.
+    // strongest first, each fitted, and the BIC selects among those that pass.
     let strength = |k: usize| if misfit { sigs[k].1.z.max(sigs_u[k].1.z) } else { sigs[k].1.z };
     let present = |k: usize| {
         if misfit {
@@ -319,8 +320,8 @@ fn round(
         // same friction residuals, n ln(ssr / n) + p ln n with p the parameters the
         // effect adds. (Their law fits start their output-error fits. An effect outside
         // the friction law, pivot friction on the angle body, gains nothing there and
-        // comes last of them: left out only where one before it explains the recording
-        // to the noise floor.)
+        // comes last of them. The order matters where a passing candidate's base, found
+        // on the way, becomes the base the later ones are scored against.)
         let mut laws: Vec<Option<(law::Law, Params)>> = (0..sigs.len()).map(|_| None).collect();
         if misfit && !order.is_empty() && strength(order[0]) > 0.0 {
             let lead = strength(order[0]);

@@ -338,8 +338,8 @@ impl<'a> Scoring<'a> {
         // A candidate that explains more than half of the base model's cost above the
         // noise floor leads, and unless it already predicts the held-out part to the
         // noise it is fitted on until it stops improving: a leader left short of its
-        // optimum would be scored, and refitted, from the wrong place, and only one at
-        // the noise floor ends the search.
+        // optimum would be scored, and refitted, from the wrong place, and (on a base at
+        // the noise floor) only one at the noise floor ends the search.
         if !refine::at_noise_floor(c.cost_per_sample, c.samples)
             && !refine::at_noise_floor(at_test.cost_per_sample(), self.test_samples)
             && c.cost_per_sample - 1.0 < 0.5 * (b.cost_per_sample - 1.0)
