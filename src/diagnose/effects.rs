@@ -237,20 +237,33 @@ impl Effect for FadeEffect {
         // F = -sgn T fade: the scale of T is the base fit's; what is left is the trend.
         let scale: Vec<f64> = r.slip.iter().map(|s| -s.sign * s.branch).collect();
         let trend: Vec<f64> = r.slip.iter().map(|s| -s.sign * s.branch * s.s / smax).collect();
+        // The start: the decay length whose saturating trend, T(u) (1 - exp(-s/s0)), the
+        // residual follows best, on a grid from the distance slid down to a hundredth of
+        // it (a fade that levels off early shows in the linear trend only as its start),
+        // and d = -c of that regression.
+        let saturating = |s0: f64| -> Vec<f64> {
+            r.slip.iter().map(|s| -s.sign * s.branch * (1.0 - (-s.s / s0).exp())).collect()
+        };
+        let start = [1.0, 0.3, 0.1, 0.03, 0.01]
+            .iter()
+            .filter_map(|f| {
+                let s0 = f * smax;
+                regression_z(&y, &[scale.clone(), saturating(s0)], 1).map(|(c, _, z)| (z, c, s0))
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .map_or(vec![0.1, smax], |(_, c, s0)| vec![(-c).clamp(0.02, 0.9), s0]);
         match regression_z(&y, &[scale, trend], 1) {
-            Some((c, _, z)) => {
-                // fade ~ 1 - d s / s0 for s << s0: with s0 = smax, d = -c.
-                Signature {
-                    z: -z,
-                    detail: format!(
-                        "slip residual against T(u) s: {:.3} of the friction over the recording (z = {:.1})",
-                        -c, -z
-                    ),
-                    start: vec![(-c).clamp(0.02, 0.9), smax],
-                    measured: true,
-                }
-            }
-            None => Signature::none("too few slip samples", vec![0.1, smax]),
+            // fade ~ 1 - d s / s0 for s << s0: the linear trend tests for it.
+            Some((c, _, z)) => Signature {
+                z: -z,
+                detail: format!(
+                    "slip residual against T(u) s: {:.3} of the friction over the recording (z = {:.1})",
+                    -c, -z
+                ),
+                start,
+                measured: true,
+            },
+            None => Signature::none("too few slip samples", start),
         }
     }
 }
@@ -461,7 +474,18 @@ impl Effect for PivotEffect {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::diagnose::residuals::Residuals;
+    use crate::diagnose::residuals::{Residuals, SlipSample};
+
+    /// The SI rig's model (fixtures/models/si_pos.toml): a signature reads its branches.
+    fn si_pos() -> BeltModel {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let crate::model::Model::Belt(model) =
+            crate::io::model_file::read_model(&root.join("fixtures/models/si_pos.toml")).unwrap().model
+        else {
+            panic!("a belt model")
+        };
+        model
+    }
 
     /// A ripple injected into stick-phase displacements (40 phases of 0.3 s over 20 s,
     /// each with its own offset, noise at half the line's amplitude) is found at its
@@ -484,12 +508,7 @@ mod tests {
             let mean = pts.iter().map(|q| q.1).sum::<f64>() / pts.len() as f64;
             r.stick.extend(pts.into_iter().map(|(t, d)| (t, d - mean, p)));
         }
-        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-        let crate::model::Model::Belt(model) =
-            crate::io::model_file::read_model(&root.join("fixtures/models/si_pos.toml")).unwrap().model
-        else {
-            panic!("a belt model")
-        };
+        let model = si_pos();
         let sig = RippleEffect.signature(&model, &r);
         let (eps, f_found, psi_found) = (sig.start[0], sig.start[1], sig.start[2]);
         assert!(sig.z > 10.0, "z {}", sig.z);
@@ -498,5 +517,31 @@ mod tests {
         assert!((eps * v_b / w / amp - 1.0).abs() < 0.05, "eps {eps}, truth {}", amp * w / v_b);
         let dpsi = (psi_found - psi).rem_euclid(2.0 * std::f64::consts::PI);
         assert!(dpsi.min(2.0 * std::f64::consts::PI - dpsi) < 0.1, "psi {psi_found}");
+    }
+
+    /// A fade that levels off within a hundredth of the distance slid (d 0.3, s0 0.1 m
+    /// over 10 m), left in the slip residual of a base whose level took up its long-run
+    /// factor: the start is its decay length and depth, where the linear trend's would
+    /// put s0 at the whole distance.
+    #[test]
+    fn a_fade_that_levels_off_early_starts_at_its_decay_length() {
+        let (d, s0, level) = (0.3, 0.1, 2.0);
+        let slip: Vec<SlipSample> = (0..4000)
+            .map(|i| {
+                let s = 10.0 * i as f64 / 3999.0;
+                let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
+                // The measured force is the true one; the base's is the long-run level.
+                let truth = level * (1.0 - d * (1.0 - (-s / s0).exp()));
+                let noise = 0.01 * (7.3 * i as f64).sin();
+                let resid = sign * (truth - level * (1.0 - d)) + noise;
+                SlipSample { t: i as f64, u: 0.1, sign, resid: -resid, branch: level, slope: 0.0, a: 0.0, s }
+            })
+            .collect();
+        let r = Residuals { slip, dt: 1e-3, duration: 4.0, ..Default::default() };
+        let model = si_pos();
+        let sig = FadeEffect.signature(&model, &r);
+        assert!(sig.z > 3.0, "z {}", sig.z);
+        assert!((sig.start[1] - s0).abs() < 1e-9, "s0 {}", sig.start[1]);
+        assert!((sig.start[0] - d).abs() < 0.01 * d, "d {}", sig.start[0]);
     }
 }
