@@ -209,7 +209,9 @@ pub fn median(v: &mut [f64]) -> f64 {
 }
 
 /// Least squares of `y` on the columns of `x` (an intercept is added): the coefficient
-/// of the column `target`, its standard error, and their ratio, the z-score.
+/// of the column `target`, its standard error, and their ratio, the z-score (a Student's
+/// t with n - p degrees of freedom, p the coefficients with the intercept: for a few
+/// points read it through [`t_as_z`]).
 pub fn regression_z(y: &[f64], x: &[Vec<f64>], target: usize) -> Option<(f64, f64, f64)> {
     let n = y.len();
     let p = x.len() + 1;
@@ -225,6 +227,16 @@ pub fn regression_z(y: &[f64], x: &[Vec<f64>], target: usize) -> Option<(f64, f6
     let k = target + 1;
     let se = (s2 * cov[(k, k)]).sqrt();
     (se > 0.0 && se.is_finite()).then(|| (beta[k], se, beta[k] / se))
+}
+
+/// The normal deviate with the tail of Student's `t` at `dof` degrees of freedom: the
+/// z-scores are read against normal thresholds, which a t from a handful of points
+/// passes far more often by chance. (`t` itself where that tail underflows: there the
+/// two agree to far better than any threshold needs.)
+pub fn t_as_z(t: f64, dof: f64) -> f64 {
+    let tail = student_sf(t.abs(), dof);
+    let z = if tail > 1e-300 { normal_isf(tail) } else { t.abs() };
+    z.copysign(t)
 }
 
 /// Lag-one autocorrelation of `e` (clamped to +-0.99).
@@ -333,6 +345,17 @@ mod tests {
         assert_eq!(best, Some(5));
         assert!(xcorr(&delayed, &noise, 5) > 0.99);
         assert!(xcorr(&delayed, &noise, -5).abs() < 4.0 / (n as f64).sqrt());
+    }
+
+    /// A t at a table's point is the normal's deviate of that tail (A and S 26.10 and
+    /// 26.2): t = 5.841 at 0.5 % with 3 dof is z = 2.5758, -2.228 at 2.5 % with 10 is
+    /// -1.9600; with many degrees of freedom t is z (to the 1e-7 of the normal tail used).
+    #[test]
+    fn a_t_reads_as_the_z_of_its_tail() {
+        assert!((t_as_z(5.840909, 3.0) - 2.575829).abs() < 1e-5);
+        assert!((t_as_z(-2.228139, 10.0) + 1.959964).abs() < 1e-5);
+        assert!((t_as_z(3.0, 1e6) - 3.0).abs() < 1e-5);
+        assert!(t_as_z(0.0, 5.0).abs() < 1e-6);
     }
 
     #[test]

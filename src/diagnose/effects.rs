@@ -6,7 +6,7 @@
 use super::residuals::Residuals;
 use crate::identify::space::{Param, Transform};
 use crate::model::*;
-use crate::stats::{normal_isf, regression_z};
+use crate::stats::{normal_isf, regression_z, t_as_z};
 use rayon::prelude::*;
 
 const fn pos(name: &'static str) -> Param {
@@ -150,17 +150,17 @@ impl Effect for DwellEffect {
         let b = &r.breakaways;
         let tau0 = crate::stats::median(&mut b.iter().map(|b| b.ts).collect::<Vec<_>>());
         let start = vec![0.1, tau0.max(r.dt)];
-        if b.len() < 10 {
-            return Signature::none("too few breakaways", start);
-        }
         // The force the breakaway overcame beyond the model's static limit, in the
         // direction it slipped: from the positions for the gain's start, from the
         // low-passed force (whose smear grows with the drop) for the test.
         let y: Vec<f64> = b.iter().map(|b| -b.sign * b.resid).collect();
         let y_lp: Vec<f64> = b.iter().map(|b| -b.sign * b.resid_lowpassed).collect();
         let x: Vec<f64> = b.iter().map(|b| b.ts.ln()).collect();
+        // (A recording of a few cycles has a few breakaways: their t is read as the z of
+        // its tail, n - 2 degrees of freedom.)
         match regression_z(&y_lp, &[x], 0) {
-            Some((c, _, z)) => {
+            Some((c, _, t)) => {
+                let z = t_as_z(t, b.len() as f64 - 2.0);
                 // The gain start: the mean excess over the static value, as the factor
                 // at the median stick time; else (a base whose static values absorbed the
                 // gain) the slope, y ~ T0 g ln ts near the middle.
@@ -174,6 +174,8 @@ impl Effect for DwellEffect {
                     measured: true,
                 }
             }
+            // (The regression needs three degrees of freedom beyond its two coefficients.)
+            None if b.len() < 5 => Signature::none("too few breakaways", start),
             None => Signature::none("breakaways do not vary", start),
         }
     }
