@@ -367,9 +367,31 @@ pub fn identify_scored(
     let t = Instant::now();
     let opts =
         Options { recordings: vec![rec], rig, stage: Stage::OutputError, diagnose: true, budget: None };
-    let mut o = match identify(&opts, &mut |_| {}) {
+    // (Shown: each stage's time.)
+    let mut stage = (String::new(), Instant::now());
+    let mut on_stage = |name: &str| {
+        if show && !stage.0.is_empty() {
+            eprintln!("{:7.2} s {}", stage.1.elapsed().as_secs_f64(), stage.0);
+        }
+        stage = (name.to_string(), Instant::now());
+    };
+    let result = identify(&opts, &mut on_stage);
+    on_stage("");
+    let mut o = match result {
         Ok(id) => {
             if show {
+                for (i, round) in id.diagnosis.iter().flat_map(|d| &d.rounds).enumerate() {
+                    for c in &round.candidates {
+                        eprintln!(
+                            "round {i}: {:18} z {:8.2} fitted {:5} delta BIC {:10.1}  {}",
+                            c.name,
+                            c.z,
+                            c.fitted,
+                            c.delta_bic.unwrap_or(f64::NAN),
+                            c.detail
+                        );
+                    }
+                }
                 for w in &id.warnings {
                     eprintln!("warning: {w}");
                 }
